@@ -1,0 +1,1 @@
+"""Pure math shared by every stage: no I/O here."""

@@ -1,0 +1,1 @@
+"""Reading and writing scan folders and stage artifacts."""

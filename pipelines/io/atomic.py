@@ -1,0 +1,64 @@
+"""All-or-nothing directory output: write into a hidden sibling, rename into place when complete.
+
+A crash, an error or Ctrl-C inside the block removes the temporary folder (and any parent folders
+the block had to create), so no half-written artifact is ever left where a user would look.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from pipelines.errors import BadInputError
+
+
+@contextmanager
+def atomic_directory(final: str | Path, overwrite: bool = False) -> Iterator[Path]:
+    """Yield a temporary folder that becomes `final` when the block ends without an exception."""
+    final = Path(final).absolute()
+    if final.exists() and not overwrite:
+        raise BadInputError(final, "already exists (use --force to replace it)")
+    created = _make_parents(final.parent)
+    tmp = final.parent / f".{final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    try:
+        tmp.mkdir()
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        for d in created:
+            _rmdir_if_empty(d)
+        raise
+    _replace_directory(tmp, final)
+
+
+def _replace_directory(tmp: Path, final: Path) -> None:
+    if final.exists():
+        old = final.parent / f".{final.name}.old-{uuid.uuid4().hex[:8]}"
+        final.rename(old)
+        tmp.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        tmp.rename(final)
+
+
+def _make_parents(parent: Path) -> list[Path]:
+    """Create the missing ancestors of a path; return them deepest first, for cleanup."""
+    missing = []
+    p = parent
+    while not p.exists():
+        missing.append(p)
+        p = p.parent
+    for d in reversed(missing):
+        d.mkdir()
+    return missing
+
+
+def _rmdir_if_empty(d: Path) -> None:
+    try:
+        d.rmdir()
+    except OSError:
+        pass

@@ -1,0 +1,39 @@
+"""Ordered, bounded parallel map: decode ahead in threads without holding a whole sequence in memory."""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import TypeVar
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+def bounded_map(pool: ThreadPoolExecutor, fn: Callable[[T], R], items: Iterable[T],
+                window: int) -> Iterator[Future[R]]:
+    """Yield the futures of fn(item) in input order, with at most `window` submitted ahead.
+
+    The caller calls .result() on each (so exceptions surface in order); closing the generator
+    early cancels what was not started.
+    """
+    pending: deque[Future[R]] = deque()
+    it = iter(items)
+    try:
+        for item in it:
+            pending.append(pool.submit(fn, item))
+            if len(pending) >= window:
+                break
+        while pending:
+            fut = pending.popleft()
+            nxt = next(it, _END)
+            if nxt is not _END:
+                pending.append(pool.submit(fn, nxt))
+            yield fut
+    finally:
+        for fut in pending:
+            fut.cancel()
+
+
+_END = object()

@@ -1,0 +1,61 @@
+"""What every stage shares: its result object and the progress interface the CLI plugs into.
+
+A stage is `run(scan, out_dir, config, progress) -> StageResult`; the CLI passes a rich progress
+bar, the Python API a silent one by default.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+log = logging.getLogger("semmap")
+
+
+class Progress(Protocol):
+    """Progress reporting for long frame loops."""
+
+    def start(self, total: int | None, description: str) -> None: ...
+    def advance(self, n: int = 1) -> None: ...
+    def warn(self, message: str) -> None: ...
+    def finish(self) -> None: ...
+
+
+class SilentProgress:
+    """Progress that shows nothing; warnings still go to the log."""
+
+    def start(self, total: int | None, description: str) -> None:
+        pass
+
+    def advance(self, n: int = 1) -> None:
+        pass
+
+    def warn(self, message: str) -> None:
+        log.warning(message)
+
+    def finish(self) -> None:
+        pass
+
+
+@dataclass
+class StageResult:
+    """What a stage reports: where it wrote, what it counted, how long it took, whether it was skipped."""
+
+    stage: str
+    out_dir: Path
+    counts: dict[str, Any] = field(default_factory=dict)
+    timings_s: dict[str, float] = field(default_factory=dict)
+    skipped: bool = False
+    warnings: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "stage": self.stage,
+            "out_dir": str(self.out_dir),
+            "counts": self.counts,
+            "timings_s": self.timings_s,
+            "skipped": self.skipped,
+            "warnings": self.warnings,
+        }

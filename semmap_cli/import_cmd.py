@@ -1,0 +1,87 @@
+"""`semmap import FORMAT SRC DST`."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from pipelines.errors import ConfigError
+from pipelines.io.config import resolve_config
+from pipelines.io.importers import IMPORTERS
+from pipelines.io.importers.common import ImportOptions, import_scan as run_import
+from semmap_cli.ui import Ui, command
+
+_FORMATS_HELP = "\n".join(f"  {name:<9} {m.SUMMARY}" for name, m in IMPORTERS.items())
+
+
+def _pose_sigma(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    try:
+        t, r = (float(x) for x in value.split(","))
+    except ValueError:
+        raise click.BadParameter("expected TRANS_M,ROT_DEG, e.g. 0.02,1.0") from None
+    if t < 0 or r < 0:
+        raise click.BadParameter("sigmas must be non-negative")
+    return t, r
+
+
+@click.command("import", help=f"""Convert a public dataset into a semmap scan folder.
+
+\b
+Formats:
+{_FORMATS_HELP}
+
+Poses are projected onto SO(3) (the largest correction is reported) and the world is rotated to
+z-up (the dataset's gravity vector when it has one, else the dominant floor plane); the rotation
+is recorded in scan.json. Format-specific keys (intrinsics, calibration) are set with --config or
+--set; `--set help=1` lists them.
+
+\b
+Example:
+  semmap import 7scenes ../shared/data/7scenes_redkitchen_1000 out/kitchen --link
+  semmap import tum rgbd_dataset_freiburg3_long_office_household out/office --stride 2
+""")
+@click.argument("fmt", metavar="FORMAT", type=click.Choice(sorted(IMPORTERS)))
+@click.argument("src", type=click.Path(path_type=Path))
+@click.argument("dst", type=click.Path(path_type=Path))
+@click.option("--stride", type=click.IntRange(min=1), default=1, show_default=True, help="Keep every N-th frame.")
+@click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Stop after N frames.")
+@click.option("--link", is_flag=True, help="Symlink source images that need no conversion instead of copying.")
+@click.option("--pose-sigma", callback=_pose_sigma, metavar="TRANS_M,ROT_DEG",
+              help="Attach an isotropic pose covariance where the dataset has none.")
+@click.option("--config", "config_file", type=click.Path(path_type=Path), help="TOML file of format keys.")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one format key.")
+@click.option("--strict", is_flag=True, help="Fail on the first broken frame instead of skipping it.")
+@click.option("--force", is_flag=True, help="Replace DST if it exists.")
+@command
+def import_scan(fmt: str, src: Path, dst: Path, stride: int, max_frames: int | None, link: bool,
+                pose_sigma: tuple[float, float] | None, config_file: Path | None, overrides: tuple[str, ...],
+                strict: bool, force: bool, ui: Ui) -> None:
+    module = IMPORTERS[fmt]
+    if any(o.split("=", 1)[0] == "help" for o in overrides):
+        for key, p in module.CONFIG.items():
+            click.echo(f"{key} = {p.default!r}  # {p.doc}")
+        return
+    config = resolve_config(module.CONFIG, config_file=config_file, overrides=overrides)
+    if not src.exists():
+        raise ConfigError(src, "source folder does not exist")
+    t0 = time.perf_counter()
+    source = module.open_source(src, config)
+    options = ImportOptions(stride, max_frames, link, pose_sigma, strict, force)
+    counts = run_import(source, dst, options, ui.progress())
+    elapsed = time.perf_counter() - t0
+    ui.table(
+        f"imported {fmt} → {dst}",
+        [
+            ("frames", counts["frames"]),
+            ("skipped frames", counts["skipped"]),
+            ("resolution", f"{source.camera.width}×{source.camera.height}"),
+            ("z-up from", counts["up_method"]),
+            ("largest SO(3) correction", counts["so3_max_correction"]),
+            ("time (s)", round(elapsed, 2)),
+        ],
+    )
+    ui.print_json({"format": fmt, "dst": str(dst), **counts, "time_s": elapsed})

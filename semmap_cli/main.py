@@ -1,0 +1,29 @@
+"""The `semmap` command group."""
+
+from __future__ import annotations
+
+import click
+
+from pipelines import __version__
+from semmap_cli.import_cmd import import_scan
+from semmap_cli.validate_cmd import validate
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, prog_name="semmap")
+def cli() -> None:
+    """semmap: indoor RGB-D scans to semantic maps, and how good they are.
+
+    \b
+    Example:
+      semmap import 7scenes ../shared/data/7scenes_redkitchen_1000 out/kitchen
+      semmap validate out/kitchen
+    """
+
+
+cli.add_command(validate)
+cli.add_command(import_scan)
+
+
+def main() -> None:
+    cli(prog_name="semmap")

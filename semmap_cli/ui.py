@@ -1,0 +1,136 @@
+"""Terminal output shared by every command: errors, warnings, progress bars, summary tables, --json."""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import sys
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from pipelines.errors import SemmapError
+
+
+class Ui:
+    """What a command needs to talk to the user, honouring -v, --quiet and --json."""
+
+    def __init__(self, verbose: bool = False, quiet: bool = False, as_json: bool = False):
+        self.verbose = verbose
+        self.quiet = quiet
+        self.as_json = as_json
+        self.out = Console(highlight=False, soft_wrap=True)
+        self.err = Console(stderr=True, highlight=False, soft_wrap=True)
+        logging.basicConfig(level=logging.DEBUG if verbose else logging.ERROR,
+                            format="%(levelname)s %(name)s: %(message)s")
+
+    def progress(self) -> RichProgress:
+        return RichProgress(self, enabled=not (self.quiet or self.as_json))
+
+    def warn(self, message: str) -> None:
+        if not self.quiet:
+            self.err.print(f"[yellow]warning:[/] {message}", markup=True)
+
+    def error(self, message: str) -> None:
+        self.err.print(f"error: {message}", markup=False)
+
+    def table(self, title: str, rows: list[tuple[str, Any]]) -> None:
+        """A two-column summary table on stdout (not with --json, which prints data instead)."""
+        if self.as_json or self.quiet:
+            return
+        t = Table(title=title, show_header=False, title_justify="left")
+        t.add_column(style="bold")
+        t.add_column()
+        for k, v in rows:
+            t.add_row(k, _fmt(v))
+        self.out.print(t)
+
+    def print_json(self, data: Any) -> None:
+        if self.as_json:
+            click.echo(json.dumps(data, indent=2, default=str))
+
+
+class RichProgress:
+    """The Progress protocol of pipelines.io.stage, drawn as a rich progress bar on stderr."""
+
+    def __init__(self, ui: Ui, enabled: bool):
+        self.ui = ui
+        self.enabled = enabled
+        self._bar: Progress | None = None
+        self._task = None
+
+    def start(self, total: int | None, description: str) -> None:
+        if not self.enabled:
+            return
+        self.finish()
+        self._bar = Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]}"),
+            TimeRemainingColumn(), console=self.ui.err, transient=True,
+        )
+        self._bar.start()
+        self._task = self._bar.add_task(description, total=total, rate="")
+
+    def advance(self, n: int = 1) -> None:
+        if self._bar is not None:
+            self._bar.advance(self._task, n)
+            task = self._bar.tasks[0]
+            if task.speed:
+                self._bar.update(self._task, rate=f"{task.speed:5.1f} frames/s")
+
+    def warn(self, message: str) -> None:
+        if self._bar is not None:
+            self._bar.console.print(f"[yellow]warning:[/] {message}")
+        else:
+            self.ui.warn(message)
+
+    def finish(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple):
+        return ", ".join(map(str, v)) or "—"
+    if v is None:
+        return "—"
+    return str(v)
+
+
+def command(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add -v/--quiet/--json to a click command and map semmap errors to one line and an exit code."""
+
+    @click.option("-v", "--verbose", is_flag=True, help="Debug logging and tracebacks.")
+    @click.option("-q", "--quiet", is_flag=True, help="No progress bars or tables.")
+    @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
+    @functools.wraps(fn)
+    def wrapper(*args: Any, verbose: bool, quiet: bool, as_json: bool, **kwargs: Any) -> Any:
+        ui = Ui(verbose, quiet, as_json)
+        try:
+            return fn(*args, ui=ui, **kwargs)
+        except SemmapError as exc:
+            if verbose:
+                traceback.print_exc()
+            ui.error(str(exc))
+            sys.exit(exc.exit_code)
+        except KeyboardInterrupt:
+            ui.error("interrupted; nothing was written")
+            sys.exit(130)
+        except click.exceptions.Exit:
+            raise
+        except Exception as exc:  # internal errors: exit 1, traceback with -v
+            if verbose:
+                traceback.print_exc()
+            ui.error(f"internal error: {type(exc).__name__}: {exc} (run with -v for the traceback)")
+            sys.exit(1)
+
+    return wrapper
