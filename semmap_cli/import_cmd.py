@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -23,8 +24,8 @@ def _pose_sigma(ctx: click.Context, param: click.Parameter, value: str | None) -
         t, r = (float(x) for x in value.split(","))
     except ValueError:
         raise click.BadParameter("expected TRANS_M,ROT_DEG, e.g. 0.02,1.0") from None
-    if t < 0 or r < 0:
-        raise click.BadParameter("sigmas must be non-negative")
+    if not all(math.isfinite(x) and x >= 0 for x in (t, r)):
+        raise click.BadParameter("sigmas must be finite and non-negative")
     return t, r
 
 

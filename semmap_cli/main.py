@@ -6,6 +6,7 @@ import click
 
 from pipelines import __version__
 from semmap_cli.import_cmd import import_scan
+from semmap_cli.synth_cmd import synth
 from semmap_cli.validate_cmd import validate
 
 
@@ -23,6 +24,7 @@ def cli() -> None:
 
 cli.add_command(validate)
 cli.add_command(import_scan)
+cli.add_command(synth)
 
 
 def main() -> None:

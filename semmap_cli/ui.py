@@ -27,11 +27,20 @@ class Ui:
         self.as_json = as_json
         self.out = Console(highlight=False, soft_wrap=True)
         self.err = Console(stderr=True, highlight=False, soft_wrap=True)
+        self._bars: list[RichProgress] = []
         logging.basicConfig(level=logging.DEBUG if verbose else logging.ERROR,
                             format="%(levelname)s %(name)s: %(message)s")
 
     def progress(self) -> RichProgress:
-        return RichProgress(self, enabled=not (self.quiet or self.as_json))
+        """A progress bar on stderr; drawn only on a terminal (cron logs get no bar residue)."""
+        bar = RichProgress(self, enabled=self.err.is_terminal and not (self.quiet or self.as_json))
+        self._bars.append(bar)
+        return bar
+
+    def close(self) -> None:
+        """Stop any progress bar a failing command left running, so its error line stands alone."""
+        for bar in self._bars:
+            bar.finish()
 
     def warn(self, message: str) -> None:
         if not self.quiet:
@@ -116,7 +125,10 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, verbose: bool, quiet: bool, as_json: bool, **kwargs: Any) -> Any:
         ui = Ui(verbose, quiet, as_json)
         try:
-            return fn(*args, ui=ui, **kwargs)
+            try:
+                return fn(*args, ui=ui, **kwargs)
+            finally:
+                ui.close()
         except SemmapError as exc:
             if verbose:
                 traceback.print_exc()

@@ -100,3 +100,22 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             ortho = np.cross(a, [0.0, 1.0, 0.0])
         return so3_exp(np.pi * ortho / np.linalg.norm(ortho))
     return so3_exp(axis / s * np.arctan2(s, c))
+
+
+def perturb_poses(T: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+    """Batched perturb_pose: (N, 4, 4) poses from one pose (4, 4) or N poses and N 6-vectors (N, 6)."""
+    deltas = np.asarray(deltas, dtype=float).reshape(-1, 6)
+    T = np.broadcast_to(np.asarray(T, dtype=float), (len(deltas), 4, 4))
+    out = np.zeros((len(deltas), 4, 4))
+    out[:, :3, :3] = so3_exp(deltas[:, 3:]) @ T[:, :3, :3]
+    out[:, :3, 3] = T[:, :3, 3] + deltas[:, :3]
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def pose_differences(T: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
+    """Batched pose_difference: (N, 6) for poses and reference poses, each (4, 4) or (N, 4, 4)."""
+    T, T_ref = np.broadcast_arrays(np.asarray(T, dtype=float), np.asarray(T_ref, dtype=float))
+    T, T_ref = T.reshape(-1, 4, 4), T_ref.reshape(-1, 4, 4)
+    dR = T[:, :3, :3] @ np.swapaxes(T_ref[:, :3, :3], -1, -2)
+    return np.concatenate([T[:, :3, 3] - T_ref[:, :3, 3], so3_log(dR).reshape(-1, 3)], axis=1)

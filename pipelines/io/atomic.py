@@ -19,9 +19,10 @@ from pipelines.errors import BadInputError
 @contextmanager
 def atomic_directory(final: str | Path, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary folder that becomes `final` when the block ends without an exception."""
-    final = Path(final).absolute()
+    given = Path(final)
+    final = given.absolute()
     if final.exists() and not overwrite:
-        raise BadInputError(final, "already exists (use --force to replace it)")
+        raise BadInputError(given, "already exists (use --force to replace it)")
     created = _make_parents(final.parent)
     tmp = final.parent / f".{final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     try:

@@ -89,27 +89,32 @@ def _apply(config: dict[str, Any], spec: ConfigSpec, values: Mapping[str, Any], 
         config[key] = _check_type(key, value, spec[key], source)
 
 
+_KINDS = {bool: "true or false", int: "an integer", float: "a number", list: "a list", tuple: "a list",
+          str: "a string"}
+
+
 def _check_type(key: str, value: Any, param: Param, source: str) -> Any:
+    """The value converted to the default's type (int ↔ float where exact), or a ConfigError."""
     default = param.default
     if param.choices is not None and value not in param.choices:
         choices = ", ".join(map(repr, param.choices))
         raise ConfigError(source, f"{key} must be one of {choices}, got {value!r}")
     if default is None or value is None:
         return value
+    number = isinstance(value, int | float) and not isinstance(value, bool)
     if isinstance(default, bool):
-        ok = isinstance(value, bool)
-    elif isinstance(default, int | float):
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        if ok and isinstance(default, float):
-            value = float(value)
-        elif ok and isinstance(value, float):
-            ok = value.is_integer()
-            value = int(value)
+        ok, converted = isinstance(value, bool), value
+    elif isinstance(default, float):
+        ok, converted = number, float(value) if number else value
+    elif isinstance(default, int):
+        ok = number and float(value).is_integer()
+        converted = int(value) if ok else value
     elif isinstance(default, list | tuple):
         ok = isinstance(value, list | tuple)
-        value = list(value) if ok else value
+        converted = list(value) if ok else value
     else:
-        ok = isinstance(value, type(default))
+        ok, converted = isinstance(value, type(default)), value
     if not ok:
-        raise ConfigError(source, f"{key} must be a {type(default).__name__}, got {value!r}")
-    return value
+        kind = _KINDS.get(type(default), f"a {type(default).__name__}")
+        raise ConfigError(source, f"{key} must be {kind}, got {value!r}")
+    return converted

@@ -9,40 +9,57 @@ import numpy as np
 
 from pipelines.errors import BadInputError
 
+# A JPEG ends with the EOI marker (FF D9), possibly followed by padding. libjpeg decodes a truncated
+# file with a warning only, so the marker is looked for in the last bytes before decoding.
+_JPEG_SOI = b"\xff\xd8"
+_JPEG_EOI = b"\xff\xd9"
+_JPEG_TAIL_BYTES = 1024
+
+
+def _decode(path: Path, flags: int, what: str) -> np.ndarray:
+    """Read and decode one image file; missing, unreadable, truncated or garbage files are bad input."""
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except FileNotFoundError:
+        raise BadInputError(path, "missing") from None
+    except OSError as exc:
+        raise BadInputError(path, f"unreadable ({exc.strerror or exc})") from None
+    head = data[:2].tobytes()
+    truncated = head == _JPEG_SOI and _JPEG_EOI not in data[-_JPEG_TAIL_BYTES:].tobytes()
+    img = None if truncated or data.size == 0 else cv2.imdecode(data, flags)
+    if img is None:
+        raise BadInputError(path, f"unreadable or truncated {what}")
+    return img
+
+
+def _check_size(path: Path, img: np.ndarray, size: tuple[int, int] | None, what: str) -> None:
+    if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
+        raise BadInputError(
+            path, f"{what} is {img.shape[1]}×{img.shape[0]}, the camera is {size[0]}×{size[1]}"
+        )
+
 
 def read_rgb(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     """uint8 (H, W, 3) RGB image; `size` = (width, height) it must have."""
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        problem = "missing" if not Path(path).exists() else "unreadable or truncated image"
-        raise BadInputError(path, problem)
-    if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
-        raise BadInputError(
-            path, f"image is {img.shape[1]}×{img.shape[0]}, the camera is {size[0]}×{size[1]}"
-        )
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    img = _decode(path, cv2.IMREAD_COLOR, "image")
+    _check_size(path, img, size, "image")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB, dst=img)
 
 
 def read_depth_raw(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     """The uint16 (H, W) depth PNG exactly as stored; 8-bit, colour or wrong-size images are rejected."""
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        problem = "missing" if not Path(path).exists() else "unreadable or truncated depth image"
-        raise BadInputError(path, problem)
+    img = _decode(path, cv2.IMREAD_UNCHANGED, "depth image")
     if img.ndim != 2:
         raise BadInputError(path, f"depth must be single-channel, got {img.shape[2]} channels")
     if img.dtype != np.uint16:
         raise BadInputError(path, f"depth must be 16-bit, got {img.dtype}")
-    if size is not None and (img.shape[1], img.shape[0]) != tuple(size):
-        raise BadInputError(
-            path, f"depth is {img.shape[1]}×{img.shape[0]}, the camera is {size[0]}×{size[1]}"
-        )
+    _check_size(path, img, size, "depth")
     return img
 
 
 def read_depth(path: Path, depth_scale: float, size: tuple[int, int] | None = None) -> np.ndarray:
     """float32 (H, W) depth in metres, 0 where invalid."""
-    return read_depth_raw(path, size).astype(np.float32) * np.float32(1.0 / depth_scale)
+    return np.multiply(read_depth_raw(path, size), np.float32(1.0 / depth_scale), dtype=np.float32)
 
 
 def write_rgb(path: Path, rgb: np.ndarray, jpeg_quality: int = 95) -> None:

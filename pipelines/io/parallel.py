@@ -13,10 +13,11 @@ R = TypeVar("R")
 
 def bounded_map(pool: ThreadPoolExecutor, fn: Callable[[T], R], items: Iterable[T],
                 window: int) -> Iterator[Future[R]]:
-    """Yield the futures of fn(item) in input order, with at most `window` submitted ahead.
+    """Yield the futures of fn(item) in input order, with at most `window` of them alive at a time.
 
-    The caller calls .result() on each (so exceptions surface in order); closing the generator
-    early cancels what was not started.
+    "Alive" counts the future the caller holds: the next item is submitted only when the caller
+    asks for the next future, so at most `window` results exist at once. The caller calls .result()
+    on each (so exceptions surface in order); closing the generator early cancels what was not started.
     """
     pending: deque[Future[R]] = deque()
     it = iter(items)
@@ -26,11 +27,10 @@ def bounded_map(pool: ThreadPoolExecutor, fn: Callable[[T], R], items: Iterable[
             if len(pending) >= window:
                 break
         while pending:
-            fut = pending.popleft()
+            yield pending.popleft()
             nxt = next(it, _END)
             if nxt is not _END:
                 pending.append(pool.submit(fn, nxt))
-            yield fut
     finally:
         for fut in pending:
             fut.cancel()

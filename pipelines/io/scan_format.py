@@ -6,6 +6,7 @@ See docs/scan-format.md for the full description.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,19 @@ FRAMES_SCHEMA = pa.schema(
         pa.field("pose_cov", pa.list_(pa.float64(), 36), nullable=True),
     ]
 )
+
+
+def camera_problem(camera: PinholeCamera) -> str | None:
+    """Why a camera cannot describe a scan's images, or None when it can."""
+    if camera.width <= 0 or camera.height <= 0:
+        return f"camera size must be positive, got {camera.width}×{camera.height}"
+    if not (camera.fx > 0 and camera.fy > 0):
+        return f"focal length must be positive, got fx={camera.fx}, fy={camera.fy}"
+    if not camera.depth_scale > 0:
+        return f"depth_scale must be positive, got {camera.depth_scale}"
+    if not all(math.isfinite(v) for v in (camera.fx, camera.fy, camera.cx, camera.cy, camera.depth_scale)):
+        return "camera values must be finite"
+    return None
 
 
 @dataclass
@@ -81,12 +95,9 @@ class ScanMeta:
             )
         except (TypeError, ValueError):
             raise BadInputError(path, "camera values must be numbers") from None
-        if camera.width <= 0 or camera.height <= 0:
-            raise BadInputError(path, f"camera size must be positive, got {camera.width}×{camera.height}")
-        if not (camera.fx > 0 and camera.fy > 0):
-            raise BadInputError(path, f"focal length must be positive, got fx={camera.fx}, fy={camera.fy}")
-        if not camera.depth_scale > 0:
-            raise BadInputError(path, f"depth_scale must be positive, got {camera.depth_scale}")
+        problem = camera_problem(camera)
+        if problem is not None:
+            raise BadInputError(path, problem)
         labels = data.get("labels", [])
         if not isinstance(labels, list) or not all(isinstance(x, str) for x in labels):
             raise BadInputError(path, "labels must be a list of strings")

@@ -38,6 +38,26 @@ SkipCallback = Callable[[BrokenFrameError], None]
 _REQUIRED_COLUMNS = ("frame", "timestamp", "rgb", "depth", "T_world_cam")
 
 
+def _is_string(t: pa.DataType) -> bool:
+    return pa.types.is_string(t) or pa.types.is_large_string(t)
+
+
+def _is_number_list(t: pa.DataType) -> bool:
+    is_list = pa.types.is_list(t) or pa.types.is_fixed_size_list(t) or pa.types.is_large_list(t)
+    return is_list and (pa.types.is_floating(t.value_type) or pa.types.is_integer(t.value_type))
+
+
+# What each column's Arrow type must be; an all-null optional column may have the null type.
+_COLUMN_TYPES: dict[str, tuple[Callable[[pa.DataType], bool], str]] = {
+    "frame": (pa.types.is_integer, "integer"),
+    "timestamp": (lambda t: pa.types.is_floating(t) or pa.types.is_integer(t), "number"),
+    "rgb": (_is_string, "string"),
+    "depth": (lambda t: _is_string(t) or pa.types.is_null(t), "string"),
+    "T_world_cam": (_is_number_list, "list of numbers"),
+    "pose_cov": (lambda t: _is_number_list(t) or pa.types.is_null(t), "list of numbers"),
+}
+
+
 @dataclass
 class Frame:
     """One decoded frame: RGB uint8 (H, W, 3), depth float32 metres (0 invalid), pose and covariance."""
@@ -88,7 +108,8 @@ class Scan:
         if len(np.unique(frame_ids)) != len(frame_ids):
             raise BadInputError(path, "duplicate frame ids")
         if len(np.unique(timestamps)) != len(timestamps):
-            dup = timestamps[np.argmax(np.diff(np.sort(timestamps)) == 0)]
+            ordered = np.sort(timestamps)
+            dup = ordered[np.argmax(np.diff(ordered) == 0)]
             raise BadInputError(path, f"duplicate timestamps (e.g. {dup:.6f})")
         if np.any(np.diff(timestamps) < 0):
             raise BadInputError(path, "timestamps must increase with the row order")
@@ -219,6 +240,9 @@ def _read_frames_table(path: Path) -> pa.Table:
     missing = [c for c in _REQUIRED_COLUMNS if c not in table.column_names]
     if missing:
         raise BadInputError(path, f"missing columns: {', '.join(missing)}")
+    for col, (ok, kind) in _COLUMN_TYPES.items():
+        if col in table.column_names and not ok(table.schema.field(col).type):
+            raise BadInputError(path, f"column {col} must be {kind}, got {table.schema.field(col).type}")
     if table.num_rows == 0:
         raise BadInputError(path, "empty scan (no frames)")
     for col in ("frame", "timestamp", "rgb", "T_world_cam"):

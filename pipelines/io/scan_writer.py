@@ -15,9 +15,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.images import write_depth, write_rgb
-from pipelines.io.scan_format import FRAMES_PARQUET, FRAMES_SCHEMA, SCAN_JSON, ScanMeta
+from pipelines.io.scan_format import FRAMES_PARQUET, FRAMES_SCHEMA, SCAN_JSON, ScanMeta, camera_problem
 
 
 class ScanWriter:
@@ -42,6 +43,9 @@ class ScanWriter:
         self.root: Path | None = None
 
     def __enter__(self) -> ScanWriter:
+        problem = camera_problem(self.meta.camera)
+        if problem is not None:  # never write a scan the reader would reject
+            raise BadInputError(self.dst / SCAN_JSON, f"cannot write this camera: {problem}")
         self.root = self._stack.enter_context(atomic_directory(self.dst, overwrite=self.overwrite))
         (self.root / "rgb").mkdir()
         (self.root / "depth").mkdir()

@@ -9,6 +9,6 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from pipelines.io.importers import redwood
+from pipelines.io.importers import colmap, redwood, replica, scannet, sevenscenes, tum
 
-IMPORTERS: dict[str, ModuleType] = {m.NAME: m for m in (redwood,)}
+IMPORTERS: dict[str, ModuleType] = {m.NAME: m for m in (redwood, tum, sevenscenes, scannet, replica, colmap)}

@@ -40,7 +40,11 @@ RgbTransform = Callable[[np.ndarray], np.ndarray]
 
 @dataclass
 class SourceFrame:
-    """One frame as the dataset gives it (pose in the dataset's own world, possibly not orthonormal)."""
+    """One frame as the dataset gives it (pose in the dataset's own world, possibly not orthonormal).
+
+    broken: why the format module already knows the frame is unusable (e.g. its pose file is
+        missing); such a frame is skipped like any other broken frame, naming pose_source.
+    """
 
     frame: int
     timestamp: float
@@ -49,6 +53,7 @@ class SourceFrame:
     depth: Path | None
     pose_source: str
     pose_cov: np.ndarray | None = None
+    broken: str | None = None
 
 
 @dataclass
@@ -170,6 +175,9 @@ def _rigid_poses(frames: list[SourceFrame], skip: Callable[[BrokenFrameError], N
     """Project nearly rigid rotations onto SO(3); frames with NaN or far-from-rigid poses are broken."""
     kept, worst = [], 0.0
     for f in frames:
+        if f.broken is not None:
+            skip(BrokenFrameError(f.pose_source, f.broken, f.frame))
+            continue
         T = np.asarray(f.T_world_cam, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             skip(BrokenFrameError(f.pose_source, "pose has NaN or infinite values", f.frame))
@@ -219,9 +227,12 @@ def _sample_world_points(src: SourceScan, frames: list[SourceFrame]) -> np.ndarr
 
 def _depth_metres(src: SourceScan, f: SourceFrame) -> np.ndarray:
     raw = read_depth_raw(f.depth, None if src.depth_transform else (src.camera.width, src.camera.height))
-    if src.depth_transform is not None:
+    if src.depth_transform is None:
+        return raw.astype(np.float32) / np.float32(src.camera.depth_scale)
+    try:
         return src.depth_transform(raw)
-    return raw.astype(np.float32) / np.float32(src.camera.depth_scale)
+    except BadInputError as exc:  # a transform sees only the array: name its file here
+        raise BadInputError(f.depth, exc.problem) from None
 
 
 def _load(src: SourceScan, f: SourceFrame) -> tuple[np.ndarray | None, np.ndarray | None] | BrokenFrameError:

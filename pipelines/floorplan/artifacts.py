@@ -1,0 +1,149 @@
+"""The floor plan's files (issue item 8): walls/openings/rooms Parquet tables, a 3D mesh with thick walls
+and holes, and SVG/PNG top views. Schemas in docs/artifacts.md (section "floorplan")."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyarrow as pa  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+import trimesh  # noqa: E402
+from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
+
+from pipelines.floorplan.refine import FloorPlan, PlanWall  # noqa: E402
+
+WALLS, OPENINGS, ROOMS = "walls.parquet", "openings.parquet", "rooms.parquet"
+MESH, SVG, PNG = "floorplan.ply", "floorplan.svg", "floorplan.png"
+
+
+def _fixed(values: list, n: int) -> pa.FixedSizeListArray:
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float64()), n)
+
+
+WALLS_SCHEMA = pa.schema([
+    ("wall", pa.int32()), ("pps", pa.list_(pa.float64(), 3)), ("pps_cov", pa.list_(pa.float64(), 9)),
+    ("normal", pa.list_(pa.float64(), 3)), ("start", pa.list_(pa.float64(), 2)),
+    ("end", pa.list_(pa.float64(), 2)), ("z_min", pa.float64()), ("z_max", pa.float64()),
+    ("thickness_m", pa.float64()), ("thickness_std_m", pa.float64()), ("thickness_observed", pa.bool_()),
+    ("observations", pa.int32()),
+])  # fmt: skip
+OPENINGS_SCHEMA = pa.schema([
+    ("opening", pa.int32()), ("wall", pa.int32()), ("kind", pa.string()),
+    ("start", pa.list_(pa.float64(), 2)), ("end", pa.list_(pa.float64(), 2)),
+    ("z_min", pa.float64()), ("z_max", pa.float64()), ("width_m", pa.float64()), ("votes", pa.int32()),
+])  # fmt: skip
+ROOMS_SCHEMA = pa.schema([
+    ("room", pa.int32()), ("polygon", pa.list_(pa.list_(pa.float64(), 2))), ("area_m2", pa.float64()),
+    ("category", pa.string()),
+])  # fmt: skip
+
+
+def walls_table(plan: FloorPlan) -> pa.Table:
+    w = plan.walls
+    return pa.Table.from_arrays([
+        pa.array([x.id for x in w], pa.int32()), _fixed([x.face.mean for x in w], 3),
+        _fixed([x.face.cov for x in w], 9), _fixed([x.face.normal for x in w], 3),
+        _fixed([x.start for x in w], 2), _fixed([x.end for x in w], 2),
+        pa.array([x.z0 for x in w], pa.float64()), pa.array([x.z1 for x in w], pa.float64()),
+        pa.array([x.thickness.value for x in w], pa.float64()),
+        pa.array([None if not x.thickness.observed else x.thickness.std for x in w], pa.float64()),
+        pa.array([x.thickness.observed for x in w], pa.bool_()), pa.array([x.frames for x in w], pa.int32()),
+    ], schema=WALLS_SCHEMA)  # fmt: skip
+
+
+def openings_table(plan: FloorPlan) -> pa.Table:
+    o = plan.openings
+    return pa.Table.from_arrays([
+        pa.array([x.id for x in o], pa.int32()), pa.array([x.wall for x in o], pa.int32()),
+        pa.array([x.kind for x in o], pa.string()), _fixed([x.start for x in o], 2), _fixed([x.end for x in o], 2),
+        pa.array([x.z0 for x in o], pa.float64()), pa.array([x.z1 for x in o], pa.float64()),
+        pa.array([float(np.linalg.norm(x.end - x.start)) for x in o], pa.float64()),
+        pa.array([x.votes for x in o], pa.int32()),
+    ], schema=OPENINGS_SCHEMA)  # fmt: skip
+
+
+def rooms_table(plan: FloorPlan) -> pa.Table:
+    r = plan.rooms
+    return pa.Table.from_arrays([
+        pa.array([x.id for x in r], pa.int32()), pa.array([x.polygon.tolist() for x in r], ROOMS_SCHEMA.field(1).type),
+        pa.array([x.area for x in r], pa.float64()), pa.array([None] * len(r), pa.string()),
+    ], schema=ROOMS_SCHEMA)  # fmt: skip
+
+
+def _wall_pieces(wall: PlanWall) -> list[tuple[float, float, float, float]]:
+    """(along0, along1, z0, z1) solid boxes of a wall around its openings."""
+    L = wall.length
+    u = (wall.end - wall.start) / max(L, 1e-9)
+    spans = sorted((float(np.clip((o.start - wall.start) @ u, 0, L)), float(np.clip((o.end - wall.start) @ u, 0, L)),
+                    o.z0, o.z1) for o in wall.openings)
+    spans = [(min(a, b), max(a, b), z0, z1) for a, b, z0, z1 in spans]
+    pieces, cursor = [], 0.0
+    for a0, a1, z0, z1 in spans:
+        if a0 > cursor:
+            pieces.append((cursor, a0, wall.z0, wall.z1))
+        if z0 > wall.z0:
+            pieces.append((a0, a1, wall.z0, z0))
+        if z1 < wall.z1:
+            pieces.append((a0, a1, z1, wall.z1))
+        cursor = max(cursor, a1)
+    if cursor < L:
+        pieces.append((cursor, L, wall.z0, wall.z1))
+    return pieces
+
+
+def wall_mesh(plan: FloorPlan) -> trimesh.Trimesh:
+    """Thick walls as boxes, cut around their openings."""
+    meshes = []
+    for w in plan.walls:
+        u = (w.end - w.start) / max(w.length, 1e-9)
+        yaw = float(np.arctan2(u[1], u[0]))
+        for a0, a1, z0, z1 in _wall_pieces(w):
+            box = trimesh.creation.box(extents=[a1 - a0, w.thickness.value, z1 - z0])
+            T = trimesh.transformations.rotation_matrix(yaw, [0, 0, 1])
+            T[:2, 3] = w.start + u * 0.5 * (a0 + a1)
+            T[2, 3] = 0.5 * (z0 + z1)
+            box.apply_transform(T)
+            meshes.append(box)
+    return trimesh.util.concatenate(meshes) if meshes else trimesh.Trimesh()
+
+
+def draw_top_view(plan: FloorPlan, ax: plt.Axes) -> None:
+    """Rooms (filled, labelled), walls with their thickness, doors (brown) and windows (blue)."""
+    for r in plan.rooms:
+        ax.add_patch(MplPolygon(r.polygon, closed=True, facecolor="#e8f0fa", edgecolor="none", zorder=0))
+        c = r.polygon.mean(axis=0)
+        ax.text(c[0], c[1], f"room {r.id}\n{r.area:.1f} m²", ha="center", va="center", fontsize=7, color="#345")
+    for w in plan.walls:
+        u = (w.end - w.start) / max(w.length, 1e-9)
+        nv = np.array([-u[1], u[0]]) * w.thickness.value / 2
+        quad = [w.start + nv, w.end + nv, w.end - nv, w.start - nv]
+        style = {"facecolor": "#333" if w.thickness.observed else "#888", "edgecolor": "#111", "lw": 0.3}
+        ax.add_patch(MplPolygon(quad, closed=True, zorder=2, **style))
+        for o in w.openings:
+            colour = "#b5651d" if o.kind == "door" else "#1f77ff"
+            ax.plot([o.start[0], o.end[0]], [o.start[1], o.end[1]], color=colour, lw=3.5, zorder=3,
+                    solid_capstyle="butt")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def write_artifacts(plan: FloorPlan, out: Path) -> None:
+    """Write every floor plan file into the stage folder `out`."""
+    pq.write_table(walls_table(plan), out / WALLS)
+    pq.write_table(openings_table(plan), out / OPENINGS)
+    pq.write_table(rooms_table(plan), out / ROOMS)
+    wall_mesh(plan).export(out / MESH)
+    fig, ax = plt.subplots(figsize=(8, 8))
+    draw_top_view(plan, ax)
+    ax.set_title(f"floor plan: {len(plan.walls)} walls, {len(plan.openings)} openings, {len(plan.rooms)} rooms")
+    fig.savefig(out / SVG)
+    fig.savefig(out / PNG, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,83 @@
+"""`semmap floorplan` configuration: every key with its default (the value that works on real data) and
+what it does, and the named presets. docs/floorplan.md lists the same keys."""
+
+from __future__ import annotations
+
+from pipelines.io.config import Param
+
+CONFIG: dict[str, Param] = {
+    # wall pixels (issue item 1)
+    "stride": Param(4, "use every stride-th depth pixel in each direction (4: 160×120 samples at 640×480)"),
+    "min_depth_m": Param(0.3, "nearest depth used (m)"),
+    "max_depth_m": Param(4.5, "farthest depth used (m): beyond it Kinect-class noise swamps wall planes"),
+    "normal_smooth": Param(3, "box filter (samples) over the point grid before differencing for normals"),
+    "horizontal_tol_deg": Param(12.0, "a point is a wall candidate when its normal is this close to horizontal"),
+    "wall_mask": Param(
+        "auto", "auto: use the `wall` stuff masks of detections.parquet when present; off: geometry only",
+        ("auto", "off"),
+    ),
+    # per-frame patches (item 2)
+    "azimuth_bin_deg": Param(2.0, "azimuth histogram bin of the per-frame clustering (deg, circular)"),
+    "azimuth_window_deg": Param(8.0, "points within this azimuth of a histogram peak join its cluster (deg)"),
+    "offset_bin_m": Param(0.02, "offset histogram bin within one azimuth cluster (m)"),
+    "inlier_m": Param(0.05, "point-to-plane distance of a patch's inliers (m)"),
+    "min_patch_points": Param(120, "fewest inlier samples of a patch"),
+    "min_patch_width_m": Param(0.4, "narrowest patch along the wall (geometry only; m)"),
+    "min_patch_height_m": Param(0.8, "lowest patch (geometry only; m): furniture sides are shorter"),
+    "mask_min_width_m": Param(0.25, "narrowest patch when a wall mask selects the pixels (m)"),
+    "mask_min_height_m": Param(0.3, "lowest patch when a wall mask selects the pixels (m)"),
+    "split_gap_m": Param(0.5, "a gap this wide along a patch splits it into two patches (m)"),
+    "vertical_tol_deg": Param(3.0, "patches whose fitted normal is further from horizontal are rejected"),
+    # uncertainty (item 3)
+    "pose_uncertainty": Param(True, "propagate the 6×6 pose covariance into the patches (false: exact poses)"),
+    "weighting": Param(
+        "covariance", "covariance: fuse by information; equal: every observation weighs the same",
+        ("covariance", "equal"),
+    ),
+    "pose_sigma": Param([0.02, 1.0], "[m, deg] isotropic pose noise for frames without pose_cov"),
+    "fit_sigma_floor_m": Param(
+        0.004, "floor on the point-to-plane noise of a fit (m): depth errors are spatially correlated"
+    ),
+    "max_sigma_azimuth_deg": Param(8.0, "observations with a larger azimuth std are dropped (deg)"),
+    "max_sigma_offset_m": Param(0.3, "observations with a larger offset std are dropped (m)"),
+    "pose_correlation_s": Param(
+        4.0, "pose errors are treated as fully correlated within this time and independent across it (s; 0:"
+        " every frame independent, the original Sigma-FP fusion)"
+    ),
+    # association and fusion (item 4)
+    "gate_chi2": Param(16.27, "Mahalanobis gate of a patch against a wall (χ²₃, 99.9 %)"),
+    "bin_azimuth_deg": Param(15.0, "azimuth bin of the wall index (deg, wraps around)"),
+    "bin_offset_m": Param(0.5, "offset bin of the wall index (m)"),
+    "overlap_gap_m": Param(0.6, "a patch joins a wall only if they overlap or leave at most this gap (m)"),
+    "min_observations": Param(3, "walls seen in fewer frames are dropped"),
+    # thickness (item 5)
+    "thickness_min_m": Param(0.04, "thinnest wall paired from two antiparallel faces (m)"),
+    "thickness_max_m": Param(0.45, "thickest wall paired from two antiparallel faces (m)"),
+    "parallel_tol_deg": Param(5.0, "faces or walls this close in direction count as parallel (deg)"),
+    "default_thickness_m": Param(0.15, "thickness of walls seen from one side only (flagged unobserved)"),
+    # openings (item 6)
+    "opening_cell_m": Param(0.05, "cell of the per-wall opening grid (m)"),
+    "opening_margin_m": Param(0.15, "depth this far behind a wall plane counts as seen through it (m)"),
+    "opening_max_incidence_deg": Param(70.0, "invalid depth counts as a hole only at smaller incidence (deg)"),
+    "opening_hole_ratio": Param(0.6, "share of see-through votes that makes a cell a hole"),
+    "opening_min_votes": Param(3, "fewest votes of a cell to decide it"),
+    "opening_min_width_m": Param(0.4, "narrowest opening (m)"),
+    "opening_min_height_m": Param(0.4, "lowest opening (m)"),
+    "door_floor_tol_m": Param(0.15, "an opening starting this close to the floor is a door (extended to it)"),
+    # refinement (item 7)
+    "merge_offset_m": Param(0.08, "parallel centrelines closer than this are one wall (m)"),
+    "snap_m": Param(0.5, "an endpoint moves to a wall–wall intersection at most this far back (m)"),
+    "extend_m": Param(1.2, "an endpoint extends to a wall–wall intersection at most this far (m)"),
+    "min_wall_length_m": Param(0.25, "shorter wall pieces are dropped (m)"),
+    "min_room_area_m2": Param(1.5, "smaller polygons of the wall graph are not rooms (m²)"),
+}
+
+PRESETS: dict[str, dict] = {
+    "default": {},
+    "fast": {"stride": 8, "min_patch_points": 40},
+    "fine": {"stride": 2, "min_patch_points": 400},
+    # ablations (benchmarks/bench_floorplan.py)
+    "exact-poses": {"pose_uncertainty": False},
+    "equal-weights": {"weighting": "equal"},
+    "independent-frames": {"pose_correlation_s": 0.0},
+}

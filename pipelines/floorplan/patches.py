@@ -1,0 +1,130 @@
+"""Per-frame wall patches in the Plane Parameter Space (issue item 2).
+
+The wall candidates of a frame are clustered in (φ, d): first by azimuth, on a circular histogram of the
+per-point normals (a wall facing ±180° is one cluster), then, with the cluster's mean normal, by
+offset (parallel walls), then split where a gap opens along the wall. Each cluster is refitted as a plane
+in the camera frame; its Gaussian is the covariance of that least-squares fit (σ²(JᵀJ)⁻¹, shrinking with
+the number of points), not the spread of the point normals. Patches that are not vertical, too small or
+too narrow/low to be walls are rejected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipelines.core.plane_space import PlaneFit, azimuth_difference, fit_plane
+from pipelines.floorplan.wall_points import FramePoints
+
+
+@dataclass
+class Patch:
+    """A planar wall patch of one frame: the camera-frame fit and its inliers in the gravity-aligned
+    camera frame (R·p, i.e. world orientation with the camera at the origin)."""
+
+    fit: PlaneFit
+    points_grav: np.ndarray  # (N, 3)
+
+
+def _peaks(hist: np.ndarray, min_count: float, min_sep: int, circular: bool) -> np.ndarray:
+    """Bin indices of the local maxima of a (smoothed) histogram, strongest first, at least min_sep apart."""
+    k = np.array([1.0, 2.0, 3.0, 2.0, 1.0]) / 9.0
+    if circular:
+        h = np.convolve(np.concatenate([hist[-2:], hist, hist[:2]]), k, mode="valid")
+        prev, nxt = np.roll(h, 1), np.roll(h, -1)
+    else:
+        h = np.convolve(hist, k, mode="same")
+        prev, nxt = np.r_[-1.0, h[:-1]], np.r_[h[1:], -1.0]
+    cand = np.flatnonzero((h >= prev) & (h > nxt) & (h >= min_count))
+    kept: list[int] = []
+    for i in cand[np.argsort(-h[cand])]:
+        gaps = [min(abs(i - j), len(h) - abs(i - j)) if circular else abs(i - j) for j in kept]
+        if all(g >= min_sep for g in gaps):
+            kept.append(int(i))
+    return np.array(kept, dtype=int)
+
+
+def _split_by_gaps(s: np.ndarray, gap: float) -> list[np.ndarray]:
+    """Index groups of the positions s along a wall, split wherever consecutive positions are > gap apart."""
+    order = np.argsort(s)
+    cuts = np.flatnonzero(np.diff(s[order]) > gap) + 1
+    return np.split(order, cuts)
+
+
+def extract_patches(fp: FramePoints, R_world_cam: np.ndarray, config: dict, masked: bool) -> list[Patch]:
+    """The frame's wall patches (see the module docstring); `masked` selects the mask-path size limits."""
+    sel = fp.wall.ravel()
+    P_c = fp.points_cam.reshape(-1, 3)[sel].astype(np.float64)
+    N_g = fp.normals_grav.reshape(-1, 3)[sel].astype(np.float64)
+    min_pts = config["min_patch_points"]
+    if len(P_c) < min_pts:
+        return []
+    P_g = P_c @ R_world_cam.T
+    phi = np.arctan2(N_g[:, 1], N_g[:, 0])
+    bin_az = np.radians(config["azimuth_bin_deg"])
+    n_bins = max(int(round(2 * np.pi / bin_az)), 8)
+    hist = np.bincount(((phi + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins, minlength=n_bins)
+    window = np.radians(config["azimuth_window_deg"])
+    peaks = _peaks(hist.astype(float), min_pts / 4, max(int(window / bin_az), 1), circular=True)
+    if not len(peaks):
+        return []
+    peak_phi = -np.pi + (peaks + 0.5) * (2 * np.pi / n_bins)
+    diff = np.abs(azimuth_difference(phi[:, None], peak_phi[None, :]))
+    nearest = np.argmin(diff, axis=1)
+    near = diff[np.arange(len(phi)), nearest] < window
+    patches: list[Patch] = []
+    for k, az in enumerate(peak_phi):
+        idx = np.flatnonzero(near & (nearest == k))
+        if len(idx) < min_pts:
+            continue
+        patches += _offset_clusters(P_c[idx], P_g[idx], az, R_world_cam, config, masked)
+    return patches
+
+
+def _offset_clusters(
+    P_c: np.ndarray, P_g: np.ndarray, az: float, R: np.ndarray, config: dict, masked: bool
+) -> list[Patch]:
+    """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece."""
+    n_bar = np.array([np.cos(az), np.sin(az), 0.0])
+    d = P_g @ n_bar
+    step = config["offset_bin_m"]
+    lo = d.min()
+    hist = np.bincount(((d - lo) / step).astype(int)).astype(float)
+    inlier = config["inlier_m"]
+    peaks = _peaks(hist, config["min_patch_points"] / 4, max(int(2 * inlier / step), 1), circular=False)
+    u = np.array([-n_bar[1], n_bar[0], 0.0])
+    out: list[Patch] = []
+    for p in peaks:
+        members = np.flatnonzero(np.abs(d - (lo + (p + 0.5) * step)) < 2 * inlier)
+        for group in _split_by_gaps(P_g[members] @ u, config["split_gap_m"]):
+            patch = _fit_patch(P_c[members[group]], P_g[members[group]], R, config, masked)
+            if patch is not None:
+                out.append(patch)
+    return out
+
+
+def _fit_patch(P_c: np.ndarray, P_g: np.ndarray, R: np.ndarray, config: dict, masked: bool) -> Patch | None:
+    """Least-squares plane with one inlier pass; None when it is too small, too narrow or not vertical."""
+    min_pts = config["min_patch_points"]
+    if len(P_c) < min_pts:
+        return None
+    fit = fit_plane(P_c)
+    keep = np.abs(P_c @ fit.n - fit.d) < config["inlier_m"]
+    if keep.sum() < min_pts:
+        return None
+    P_c, P_g = P_c[keep], P_g[keep]
+    fit = fit_plane(P_c)
+    if fit.sigma < config["fit_sigma_floor_m"]:
+        fit = fit_plane(P_c, noise_sigma=config["fit_sigma_floor_m"])
+    n_w = R @ fit.n
+    if abs(n_w[2]) > np.sin(np.radians(config["vertical_tol_deg"])):
+        return None
+    u = np.array([-n_w[1], n_w[0], 0.0]) / np.hypot(n_w[0], n_w[1])
+    s0, s1 = np.percentile(P_g @ u, [2, 98])
+    z0, z1 = np.percentile(P_g[:, 2], [2, 98])
+    min_w = config["mask_min_width_m"] if masked else config["min_patch_width_m"]
+    min_h = config["mask_min_height_m"] if masked else config["min_patch_height_m"]
+    if s1 - s0 < min_w or z1 - z0 < min_h:
+        return None
+    return Patch(fit, P_g)

@@ -1,0 +1,280 @@
+"""Global refinement (issue item 7): from fused wall faces to a floor plan of walls, openings and rooms.
+
+1. Faces seen in fewer than `min_observations` frames are dropped.
+2. Each face becomes a centreline candidate: its plane moved back by half its wall's thickness.
+3. Parallel candidates closer than `merge_offset_m` that overlap (or nearly) are one wall: the two faces
+   of a wall meet at its centre, duplicate faces coincide.
+4. Endpoints snap to wall–wall intersections (back by at most `snap_m`, forward by at most `extend_m`).
+5. Walls are split where another wall ends on them (T-junctions), so every piece separates one pair of
+   spaces, as the wall graph of the rooms needs; pieces shorter than `min_wall_length_m` are dropped.
+6. Heights run from the floor to the ceiling; openings are attached to the piece they lie on, merged
+   across the faces that saw them, and doors extended to the floor.
+7. Rooms are the polygons of the wall graph (shapely polygonize) larger than `min_room_area_m2`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from shapely.geometry import LineString, Polygon
+from shapely.ops import polygonize, unary_union
+
+from pipelines.floorplan.fusion import WallFace
+from pipelines.floorplan.openings import OpeningBox, classify
+from pipelines.floorplan.thickness import Thickness
+
+_MIN_CORNER_SIN = np.sin(np.radians(20.0))  # walls meeting at a smaller angle do not form corners
+_NODE_TOL_M = 0.02
+_MIN_ROOM_MEAN_WIDTH_M = 0.2  # area / perimeter of a room polygon (rejects slivers between walls)
+
+
+@dataclass
+class PlanOpening:
+    id: int
+    wall: int
+    kind: str
+    start: np.ndarray
+    end: np.ndarray
+    z0: float
+    z1: float
+    votes: int
+
+
+@dataclass
+class PlanWall:
+    id: int
+    start: np.ndarray
+    end: np.ndarray
+    z0: float
+    z1: float
+    thickness: Thickness
+    face: WallFace
+    frames: int
+    openings: list[PlanOpening] = field(default_factory=list)
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.end - self.start))
+
+
+@dataclass
+class PlanRoom:
+    id: int
+    polygon: np.ndarray  # (K, 2), counter-clockwise, not closed
+    area: float
+
+
+@dataclass
+class FloorPlan:
+    walls: list[PlanWall]
+    rooms: list[PlanRoom]
+    floor: float
+    ceiling: float
+
+    @property
+    def openings(self) -> list[PlanOpening]:
+        return [o for w in self.walls for o in w.openings]
+
+
+@dataclass
+class _Line:
+    """A 2D centreline u·x ∈ [t0, t1] on the line nv·x = c, nv = (−u_y, u_x), with its member faces."""
+
+    u: np.ndarray
+    c: float
+    t0: float
+    t1: float
+    weight: float
+    members: list[tuple[WallFace, Thickness]]
+
+    @property
+    def nv(self) -> np.ndarray:
+        return np.array([-self.u[1], self.u[0]])
+
+    def point(self, t: float) -> np.ndarray:
+        return self.u * t + self.nv * self.c
+
+    def flipped(self) -> _Line:
+        return _Line(-self.u, -self.c, -self.t1, -self.t0, self.weight, self.members)
+
+
+def _face_line(face: WallFace, th: Thickness) -> _Line:
+    """The centreline of a face: its plane moved back (away from the observer) by half the thickness."""
+    n2 = face.normal[:2] / np.linalg.norm(face.normal[:2])
+    u = np.array([n2[1], -n2[0]])  # nv(u) = n2
+    off = face.mean[2] - th.value / 2
+    ends = face.anchor + np.outer(face.s_range, face.direction)
+    t = np.sort(ends @ u)
+    return _Line(u, off, float(t[0]), float(t[1]), float(face.frames * (t[1] - t[0])), [(face, th)])
+
+
+def _try_merge(a: _Line, b: _Line, config: dict) -> _Line | None:
+    """The merged line of a and b when they are one wall, else None."""
+    if abs(a.u[0] * b.u[1] - a.u[1] * b.u[0]) > np.sin(np.radians(config["parallel_tol_deg"])):
+        return None
+    if a.u @ b.u < 0:
+        b = b.flipped()
+    tol = config["merge_offset_m"]
+    if abs(a.nv @ b.point(0.5 * (b.t0 + b.t1)) - a.c) > tol or abs(b.nv @ a.point(0.5 * (a.t0 + a.t1)) - b.c) > tol:
+        return None
+    bt = np.sort([a.u @ b.point(b.t0), a.u @ b.point(b.t1)])
+    if max(bt[0] - a.t1, a.t0 - bt[1]) > config["merge_offset_m"] * 4:
+        return None
+    w = a.weight + b.weight
+    u = a.u * a.weight + b.u * b.weight
+    u /= np.linalg.norm(u)
+    merged = _Line(u, 0.0, 0.0, 0.0, w, a.members + b.members)
+    mid = (a.point(0.5 * (a.t0 + a.t1)) * a.weight + b.point(0.5 * (b.t0 + b.t1)) * b.weight) / w
+    merged.c = float(merged.nv @ mid)
+    ts = [u @ p for p in (a.point(a.t0), a.point(a.t1), b.point(b.t0), b.point(b.t1))]
+    merged.t0, merged.t1 = float(min(ts)), float(max(ts))
+    return merged
+
+
+def merge_lines(lines: list[_Line], config: dict) -> list[_Line]:
+    """Greedy merging, heaviest first, repeated until no pair merges."""
+    lines = sorted(lines, key=lambda ln: -ln.weight)
+    changed = True
+    while changed:
+        changed = False
+        out: list[_Line] = []
+        for ln in lines:
+            for k, other in enumerate(out):
+                m = _try_merge(other, ln, config)
+                if m is not None:
+                    out[k] = m
+                    changed = True
+                    break
+            else:
+                out.append(ln)
+        lines = out
+    return lines
+
+
+def _intersection(a: _Line, b: _Line) -> np.ndarray | None:
+    M = np.array([a.nv, b.nv])
+    if abs(np.linalg.det(M)) < _MIN_CORNER_SIN:
+        return None
+    return np.linalg.solve(M, [a.c, b.c])
+
+
+def snap_endpoints(lines: list[_Line], config: dict) -> None:
+    """Move each free end to the nearest wall–wall intersection within reach (in place)."""
+    snap, ext = config["snap_m"], config["extend_m"]
+    new = [[ln.t0, ln.t1] for ln in lines]
+    for i, a in enumerate(lines):
+        for end, t, out_sign in ((0, a.t0, -1.0), (1, a.t1, 1.0)):
+            best, best_cost = None, np.inf
+            for j, b in enumerate(lines):
+                x = None if i == j else _intersection(a, b)
+                if x is None:
+                    continue
+                tau = (a.u @ x - t) * out_sign  # > 0: extension
+                tb = b.u @ x
+                outside_b = max(b.t0 - tb, tb - b.t1, 0.0)
+                if not -snap <= tau <= ext or outside_b > ext:
+                    continue
+                cost = abs(tau) + outside_b
+                if cost < best_cost:
+                    best, best_cost = a.u @ x, cost
+            if best is not None:
+                new[i][end] = float(best)
+    for ln, (t0, t1) in zip(lines, new, strict=True):
+        ln.t0, ln.t1 = min(t0, t1), max(t0, t1)
+
+
+def split_at_junctions(lines: list[_Line], config: dict) -> list[tuple[_Line, float, float]]:
+    """(line, t0, t1) pieces: each line cut where another line's endpoint lies on it."""
+    min_len = config["min_wall_length_m"]
+    ends = np.array([ln.point(t) for ln in lines for t in (ln.t0, ln.t1)]).reshape(-1, 2)
+    owner = np.repeat(np.arange(len(lines)), 2)
+    pieces = []
+    for i, ln in enumerate(lines):
+        on = (np.abs(ends @ ln.nv - ln.c) < _NODE_TOL_M) & (owner != i)
+        ts = ends[on] @ ln.u
+        cuts = np.sort(ts[(ts > ln.t0 + min_len) & (ts < ln.t1 - min_len)])
+        bounds = [ln.t0, *cuts.tolist(), ln.t1]
+        for t0, t1 in zip(bounds[:-1], bounds[1:], strict=True):
+            if t1 - t0 >= min_len:
+                pieces.append((ln, t0, t1))
+    return pieces
+
+
+def _face_interval(face: WallFace, ln: _Line) -> np.ndarray:
+    ends = face.anchor + np.outer(face.s_range, face.direction)
+    return np.sort(ends @ ln.u)
+
+
+def _overlap(a: np.ndarray, t0: float, t1: float) -> float:
+    return max(0.0, min(a[1], t1) - max(a[0], t0))
+
+
+def _piece_thickness(members: list[tuple[WallFace, Thickness]], ln: _Line, t0: float, t1: float,
+                     config: dict) -> Thickness:
+    obs = [th for f, th in members if th.observed and _overlap(_face_interval(f, ln), t0, t1) > 0]
+    if not obs:
+        return Thickness(config["default_thickness_m"], float("nan"), False)
+    w = np.array([1.0 / max(th.std**2, 1e-12) for th in obs])
+    t = np.array([th.value for th in obs])
+    return Thickness(float((w * t).sum() / w.sum()), float(np.sqrt(1.0 / w.sum())), True)
+
+
+def _merge_intervals(items: list[tuple[str, float, float, float, float, int]]) -> list:
+    """Union of same-kind openings whose intervals along the wall overlap."""
+    out: list[list] = []
+    for kind, a0, a1, z0, z1, votes in sorted(items, key=lambda x: (x[0], x[1])):
+        if out and out[-1][0] == kind and a0 <= out[-1][2]:
+            o = out[-1]
+            o[2], o[3], o[4], o[5] = max(o[2], a1), min(o[3], z0), max(o[4], z1), o[5] + votes
+        else:
+            out.append([kind, a0, a1, z0, z1, votes])
+    return out
+
+
+def build_floorplan(faces: list[WallFace], thickness: dict[int, Thickness],
+                    openings: dict[int, list[OpeningBox]], floor: float, ceiling: float,
+                    config: dict) -> FloorPlan:
+    """Steps 2–7 of the module docstring over the kept faces."""
+    lines = merge_lines([_face_line(f, thickness[f.id]) for f in faces], config)
+    snap_endpoints(lines, config)
+    pieces = split_at_junctions(lines, config)
+    walls: list[PlanWall] = []
+    n_open = 0
+    for ln, t0, t1 in pieces:
+        overlaps = [(_overlap(_face_interval(f, ln), t0, t1), f.frames, k) for k, (f, _) in enumerate(ln.members)]
+        best = max(overlaps)
+        face = ln.members[best[2]][0]
+        wall = PlanWall(len(walls) + 1, ln.point(t0), ln.point(t1), floor, ceiling,
+                        _piece_thickness(ln.members, ln, t0, t1, config), face,
+                        int(sum(f.frames for f, _ in ln.members)))
+        items = []
+        for f, _ in ln.members:
+            for box in openings.get(f.id, []):
+                ends = f.anchor + np.outer([box.s0, box.s1], f.direction)
+                a = np.sort(ends @ ln.u)
+                a0, a1 = max(a[0], t0), min(a[1], t1)
+                if a1 - a0 >= config["opening_min_width_m"]:
+                    kind, z0, z1 = classify(box, floor, ceiling, config)
+                    items.append((kind, a0, a1, z0, z1, box.votes))
+        for kind, a0, a1, z0, z1, votes in _merge_intervals(items):
+            n_open += 1
+            wall.openings.append(PlanOpening(n_open, wall.id, kind, ln.point(a0), ln.point(a1), z0, z1, votes))
+        walls.append(wall)
+    return FloorPlan(walls, room_polygons(walls, config), floor, ceiling)
+
+
+def room_polygons(walls: list[PlanWall], config: dict) -> list[PlanRoom]:
+    """Bounded faces of the wall graph that are large and wide enough to be rooms."""
+    if not walls:
+        return []
+    graph = unary_union([LineString([w.start, w.end]) for w in walls])
+    rooms = []
+    for poly in polygonize(graph):
+        poly = Polygon(poly.exterior).simplify(0.01)
+        if poly.area < config["min_room_area_m2"] or poly.area / poly.length < _MIN_ROOM_MEAN_WIDTH_M:
+            continue
+        if not poly.exterior.is_ccw:
+            poly = Polygon(list(poly.exterior.coords)[::-1])
+        rooms.append(PlanRoom(len(rooms) + 1, np.asarray(poly.exterior.coords)[:-1], float(poly.area)))
+    return rooms

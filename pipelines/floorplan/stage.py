@@ -1,0 +1,163 @@
+"""The `floorplan` stage: Sigma-FP, streamed frame by frame, only the wall faces kept in memory."""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+
+import numpy as np
+
+from pipelines.core.pose_uncertainty import isotropic_pose_covariance
+from pipelines.errors import BadInputError
+from pipelines.floorplan.artifacts import write_artifacts
+from pipelines.floorplan.fusion import WallMap, observe
+from pipelines.floorplan.openings import VoteGrid, cast_votes, extract_openings
+from pipelines.floorplan.patches import extract_patches
+from pipelines.floorplan.refine import FloorPlan, build_floorplan
+from pipelines.floorplan.thickness import face_thickness
+from pipelines.floorplan.wall_points import WallMasks, frame_points, grid_rays
+from pipelines.io.artifacts import StageOutput
+from pipelines.io.scan_format import FRAMES_PARQUET
+from pipelines.io.scan_reader import Frame, Scan
+from pipelines.io.stage import Progress, SilentProgress, StageResult
+
+STAGE = "floorplan"
+_Z_BIN_M = 0.02
+_Z_LIMIT_M = 20.0
+_MIN_LEVEL_SAMPLES = 50  # floor/ceiling samples needed before their histogram mode is trusted
+_LEVEL_NORMAL_Z = 0.95
+
+
+class FloorplanBuilder:
+    """The stage's whole state: the wall map, per-face opening votes, floor/ceiling height histograms."""
+
+    def __init__(self, scan: Scan, config: dict):
+        self.config = config
+        self.camera = scan.camera
+        self.masks = WallMasks.open(scan.root) if config["wall_mask"] == "auto" else None
+        self.map = WallMap(config)
+        sigma_t, sigma_r = config["pose_sigma"]
+        self.default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
+        n = int(2 * _Z_LIMIT_M / _Z_BIN_M)
+        self.levels = np.zeros((2, n), np.int64)  # floor-facing, ceiling-facing samples by height
+        self.timings: dict[str, float] = defaultdict(float)
+        self.frames = 0
+        self.observations = 0
+        self.dropped = 0
+
+    def _tick(self, step: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        self.timings[step] += t1 - t0
+        return t1
+
+    def add_frame(self, frame: Frame) -> None:
+        """Process one decoded frame: wall points → patches → world observations → fusion → opening votes."""
+        t = time.perf_counter()
+        T = frame.T_world_cam
+        R = T[:3, :3]
+        mask = None if self.masks is None else self.masks.mask(frame.frame, frame.depth.shape)
+        fp = frame_points(frame.depth, self.camera, R, self.config, mask)
+        self._levels(fp, T)
+        t = self._tick("wall_points", t)
+        patches = extract_patches(fp, R, self.config, masked=mask is not None)
+        t = self._tick("patches", t)
+        cov = frame.pose_cov if frame.pose_cov is not None else self.default_cov
+        seen = {}
+        for patch in patches:
+            obs = observe(patch, T, cov, frame.timestamp, frame.frame, self.config)
+            if obs is None:
+                self.dropped += 1
+                continue
+            face = self.map.integrate(obs)
+            if face.votes is None:
+                face.votes = VoteGrid(self.config["opening_cell_m"])
+            seen[face.id] = face
+            self.observations += 1
+        t = self._tick("fusion", t)
+        if seen:
+            s = self.config["stride"]
+            rays_w = grid_rays(self.camera, s).reshape(-1, 3) @ R.T.astype(np.float32)
+            depth = frame.depth[::s, ::s].ravel()
+            for face in seen.values():
+                cast_votes(face, rays_w, T[:3, 3], depth, self._z_bounds(face), self.config)
+        self._tick("openings", t)
+        self.frames += 1
+
+    def _levels(self, fp, T: np.ndarray) -> None:
+        """Histogram the heights of floor-facing and ceiling-facing samples."""
+        nz = fp.normals_grav[..., 2]
+        z = fp.points_cam @ T[:3, :3][2].astype(np.float32) + T[2, 3]
+        for k, sel in enumerate((fp.normal_ok & (nz > _LEVEL_NORMAL_Z), fp.normal_ok & (nz < -_LEVEL_NORMAL_Z))):
+            idx = ((z[sel] + _Z_LIMIT_M) / _Z_BIN_M).astype(int)
+            idx = idx[(idx >= 0) & (idx < self.levels.shape[1])]
+            self.levels[k] += np.bincount(idx, minlength=self.levels.shape[1])
+
+    def floor_ceiling(self) -> tuple[float, float]:
+        """Floor and ceiling heights: modes of their histograms, else the walls' extent."""
+        faces = list(self.map.faces.values())
+        z_lo = min((f.z_range[0] for f in faces), default=0.0)
+        z_hi = max((f.z_range[1] for f in faces), default=2.5)
+        out = []
+        for k, fallback in ((0, z_lo), (1, z_hi)):
+            h = self.levels[k]
+            out.append(float((np.argmax(h) + 0.5) * _Z_BIN_M - _Z_LIMIT_M) if h.sum() >= _MIN_LEVEL_SAMPLES
+                       else fallback)
+        return out[0], max(out[1], out[0] + 1.0)
+
+    def _z_bounds(self, face) -> tuple[float, float]:
+        if self.levels[0].sum() >= _MIN_LEVEL_SAMPLES and self.levels[1].sum() >= _MIN_LEVEL_SAMPLES:
+            floor, ceiling = self.floor_ceiling()
+            return floor + 0.02, ceiling - 0.02
+        return face.z_range[0] - 0.5, face.z_range[1] + 0.5
+
+    def finish(self) -> FloorPlan:
+        """Global refinement of the map into the floor plan."""
+        t = time.perf_counter()
+        faces = [f for f in self.map.faces.values() if f.frames >= self.config["min_observations"]]
+        floor, ceiling = self.floor_ceiling()
+        thickness = face_thickness(faces, self.config)
+        openings = {f.id: extract_openings(f.votes, self.config) for f in faces if f.votes is not None}
+        plan = build_floorplan(faces, thickness, openings, floor, ceiling, self.config)
+        self._tick("refine", t)
+        return plan
+
+
+def run(scan: Scan, out_dir, config: dict, progress: Progress | None = None, *, strict: bool = False,
+        force: bool = False) -> StageResult:
+    """Build the floor plan of `scan` into OUT/floorplan/ (skipped when up to date unless `force`)."""
+    progress = progress or SilentProgress()
+    if not scan.has_depth:
+        raise BadInputError(scan.root / FRAMES_PARQUET, "the floor plan needs depth images (column depth is empty)")
+    with StageOutput(out_dir, STAGE, config, inputs=[scan.root], force=force) as st:
+        if st.up_to_date:
+            return st.result
+        builder = FloorplanBuilder(scan, config)
+        progress.start(len(scan), "floor plan")
+        t_loop = time.perf_counter()
+        t_wait = time.perf_counter()
+        for frame in scan.iter_frames(rgb=False, strict=strict, on_skip=lambda e: progress.warn(str(e))):
+            builder.timings["decode_wait"] += time.perf_counter() - t_wait
+            builder.add_frame(frame)
+            progress.advance()
+            t_wait = time.perf_counter()
+        loop_s = time.perf_counter() - t_loop
+        progress.finish()
+        if builder.frames == 0:
+            raise BadInputError(scan.root / FRAMES_PARQUET, "no usable frame (every frame was broken)")
+        plan = builder.finish()
+        t = time.perf_counter()
+        write_artifacts(plan, st.dir)
+        builder._tick("write", t)
+        st.counts.update({
+            "frames": builder.frames, "skipped_frames": len(scan.skipped), "observations": builder.observations,
+            "dropped_observations": builder.dropped, "faces": len(builder.map.faces),
+            "walls": len(plan.walls), "doors": sum(o.kind == "door" for o in plan.openings),
+            "windows": sum(o.kind == "window" for o in plan.openings), "rooms": len(plan.rooms),
+            "wall_mask": builder.masks is not None, "floor_z": round(plan.floor, 3),
+            "ceiling_z": round(plan.ceiling, 3), "fps": round(builder.frames / max(loop_s, 1e-9), 2),
+            "association_comparisons": builder.map.comparisons,
+        })  # fmt: skip
+        st.timings_s.update({k: round(v, 4) for k, v in builder.timings.items()})
+        st.timings_s["frame_loop"] = round(loop_s, 4)
+        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped)
+    return st.result

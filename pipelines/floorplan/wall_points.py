@@ -1,0 +1,106 @@
+"""Wall pixels of one frame (issue item 1): a wall mask when the scan has one, else geometry only.
+
+Both paths end in the same samples: camera-frame points on a stride grid whose normals (in the
+gravity-aligned camera frame, R·n) are horizontal within a tolerance (Atlanta world: walls are vertical,
+of any azimuth). The mask path keeps only pixels of `wall` stuff segments; the geometry path keeps all
+and lets the patch size thresholds reject furniture.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipelines.core.camera import PinholeCamera
+from pipelines.core.depth_normals import organized_normals
+from pipelines.errors import BadInputError
+
+WALL_LABEL = "wall"
+
+
+@dataclass
+class FramePoints:
+    """One frame's samples on the stride grid (row-major (h, w) arrays flattened where noted)."""
+
+    points_cam: np.ndarray  # (h, w, 3) camera-frame points, NaN invalid
+    normals_grav: np.ndarray  # (h, w, 3) normals in the gravity-aligned camera frame (R·n_c)
+    normal_ok: np.ndarray  # (h, w) bool
+    wall: np.ndarray  # (h, w) bool: wall candidates
+
+
+class WallMasks:
+    """The `wall` stuff masks of detections.parquet, by frame; each frame's masks are read when asked."""
+
+    def __init__(self, scan_root: Path, table_path: Path):
+        self.root = scan_root
+        self.path = table_path
+        try:
+            table = pq.read_table(table_path, columns=["frame", "label", "kind", "mask"])
+        except (OSError, pa.ArrowException, KeyError) as exc:
+            raise BadInputError(table_path, f"unreadable detections ({str(exc).splitlines()[0]})") from None
+        frames = table.column("frame").to_numpy(zero_copy_only=False)
+        labels = np.asarray(table.column("label").to_pylist(), dtype=object)
+        kinds = np.asarray(table.column("kind").to_pylist(), dtype=object)
+        masks = table.column("mask").to_pylist()
+        self.by_frame: dict[int, list[str]] = defaultdict(list)
+        for i in np.flatnonzero((labels == WALL_LABEL) & (kinds == "stuff")):
+            self.by_frame[int(frames[i])].append(masks[i])
+
+    @classmethod
+    def open(cls, scan_root: Path) -> WallMasks | None:
+        """The scan's wall masks, or None when it has no detections or no wall segment in them."""
+        path = scan_root / "detections.parquet"
+        if not path.is_file():
+            return None
+        masks = cls(scan_root, path)
+        return masks if masks.by_frame else None
+
+    def mask(self, frame: int, shape: tuple[int, int]) -> np.ndarray:
+        """Union of the frame's wall masks at the image size (all False when it has none)."""
+        out = np.zeros(shape, bool)
+        for rel in self.by_frame.get(frame, []):
+            img = cv2.imread(str(self.root / rel), cv2.IMREAD_GRAYSCALE)
+            if img is None:
+                raise BadInputError(self.root / rel, "missing or unreadable wall mask")
+            if img.shape != shape:
+                raise BadInputError(self.root / rel, f"mask is {img.shape[1]}×{img.shape[0]}, "
+                                    f"the camera is {shape[1]}×{shape[0]}")
+            out |= img > 0
+        return out
+
+
+def frame_points(
+    depth: np.ndarray, camera: PinholeCamera, R_world_cam: np.ndarray, config: dict,
+    wall_mask: np.ndarray | None = None,
+) -> FramePoints:
+    """Back-project the stride grid, estimate normals and select the wall candidates."""
+    s = config["stride"]
+    d = depth[::s, ::s].astype(np.float32)
+    d = np.where((d >= config["min_depth_m"]) & (d <= config["max_depth_m"]), d, np.nan)
+    rays = grid_rays(camera, s)
+    P = rays * d[..., None]
+    n, ok = organized_normals(P, smooth=config["normal_smooth"])
+    n_g = n @ R_world_cam.T.astype(np.float32)
+    wall = ok & (np.abs(n_g[..., 2]) < np.sin(np.radians(config["horizontal_tol_deg"])))
+    if wall_mask is not None:
+        wall &= wall_mask[::s, ::s]
+    return FramePoints(P, n_g, ok, wall)
+
+
+_RAYS: dict[tuple, np.ndarray] = {}
+
+
+def grid_rays(camera: PinholeCamera, stride: int) -> np.ndarray:
+    """(h, w, 3) float32 rays (z = 1) of the stride grid, cached per camera and stride (the openings
+    cast the same samples)."""
+    key = (camera, stride)
+    if key not in _RAYS:
+        _RAYS[key] = camera.rays()[::stride, ::stride].astype(np.float32)
+    return _RAYS[key]
+

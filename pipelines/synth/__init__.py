@@ -1,0 +1,1 @@
+"""Synthetic scenes with exact ground truth for `semmap synth`: layouts, rendering, simulated detector."""

@@ -1,0 +1,84 @@
+"""`semmap synth` configuration: every key with its default and meaning, and the named presets.
+
+docs/synth.md lists the same keys; `semmap synth --set help=1` prints them.
+"""
+
+from __future__ import annotations
+
+from pipelines.io.config import Param
+
+POSE_MODELS = ("exact", "amcl-like", "drifting")
+DETECTORS = ("clean", "realistic", "harsh", "none")
+
+SPEC: dict[str, Param] = {
+    "seed": Param(0, "random seed of the layout, trajectory and every noise source"),
+    "layout": Param("", "layout file to render (docs/layout-format.md); empty: a procedural layout"),
+    # layout
+    "building": Param("home", "room categories to draw: home or office", ("home", "office")),
+    "rooms_min": Param(3, "fewest rooms (2 to 8)"),
+    "rooms_max": Param(4, "most rooms (2 to 8)"),
+    "corridor": Param(False, "split off a corridor strip first; every other room opens onto it"),
+    "free_angle_fraction": Param(0.33, "share of walls at free (non-right) angles: 0 Manhattan, 1 all free"),
+    "room_area_m2": Param(16.0, "mean floor area per room (m²)"),
+    "room_min_width": Param(2.2, "narrowest room allowed (m)"),
+    "ceiling_height": Param([2.5, 2.8], "range of the ceiling (and wall) height (m)"),
+    "exterior_thickness": Param([0.2, 0.3], "range of exterior wall thickness (m)"),
+    "interior_thickness": Param([0.08, 0.15], "range of interior wall thickness (m)"),
+    "door_width": Param([0.85, 1.0], "range of door (open passage) width (m)"),
+    "extra_door_probability": Param(0.3, "chance that two adjacent rooms get a door beyond the spanning tree"),
+    "window_probability": Param(0.6, "chance that an exterior wall gets a window (a hole; depth sees through)"),
+    "ood_rate": Param(1.0, "keep rate (0 to 1) of furniture rows outside the COCO label set"),
+    "distractor_fraction": Param(0.1, "objects added per room from other rooms' tables (share of its objects)"),
+    # camera and trajectory
+    "width": Param(640, "image width (px); intrinsics are the Kinect's (fx=fy=525 at 640×480) scaled"),
+    "height": Param(480, "image height (px)"),
+    "fps": Param(5.0, "frame rate along the trajectory (frames/s) when frames = 0"),
+    "frames": Param(0, "number of frames spread evenly over the whole trajectory (0: use fps)"),
+    "speed": Param(0.35, "robot speed along its path (m/s)"),
+    "spin_rate_deg": Param(40.0, "turn rate when rotating in place (deg/s)"),
+    "spin_probability": Param(0.7, "chance of a 360° turn in place at a room's viewpoint (always in the first)"),
+    "camera_height": Param(1.1, "camera height above the floor (m, 0.8 to 1.5)"),
+    "camera_forward": Param(0.1, "camera offset ahead of the robot's centre (m): the lever arm of yaw errors"),
+    "camera_pitch_deg": Param(-10.0, "camera tilt (deg, negative looks down)"),
+    "sweep_deg": Param(35.0, "amplitude of the pan sweeps that look at the walls while driving (deg)"),
+    "robot_radius": Param(0.25, "robot radius (m): the path keeps this far from walls and furniture"),
+    # sensor
+    "depth_noise": Param(True, "Kinect-like depth errors (noise ∝ z², disparity quantization, dropouts)"),
+    "depth_min_m": Param(0.45, "nearest valid depth (m)"),
+    "depth_max_m": Param(5.0, "farthest valid depth (m)"),
+    "depth_sigma_m": Param(0.0012, "axial noise at 0.4 m (m); grows as 0.0019·(z − 0.4)² beyond"),
+    "disparity_step": Param(0.125, "disparity quantization step (px, Kinect: 1/8)"),
+    "edge_dropout": Param(0.5, "chance a pixel at a depth discontinuity is invalid"),
+    "grazing_deg": Param(78.0, "incidence angle beyond which depth drops out (deg)"),
+    "speckle_dropout": Param(0.002, "chance any pixel is invalid"),
+    # poses
+    "poses": Param("amcl-like", "pose quality: exact, amcl-like or drifting", POSE_MODELS),
+    "amcl_sigma_xy": Param(0.05, "AMCL position standard deviation (m, per axis, typical)"),
+    "amcl_sigma_yaw_deg": Param(2.0, "AMCL heading standard deviation (deg, typical)"),
+    "amcl_correlation_s": Param(2.0, "time constant of the AMCL error (s): errors are smooth, not white"),
+    "drift_xy_per_sqrt_s": Param(0.01, "drifting: position random walk (m/√s, per axis)"),
+    "drift_yaw_deg_per_sqrt_s": Param(0.3, "drifting: heading random walk (deg/√s)"),
+    "tilt_sigma_deg": Param(0.3, "camera roll/pitch error of the mount (deg); keeps the 6×6 invertible"),
+    "z_sigma_m": Param(0.005, "camera height error (m); keeps the 6×6 invertible"),
+    # detector, sessions, output
+    "detector": Param("realistic", "simulated detector preset (none: no detections.parquet)", DETECTORS),
+    "sessions": Param(1, "1: OUT is the scan; 2: OUT/session1 and OUT/session2 (objects changed)", (1, 2)),
+    "change": Param(0.2, "share of objects moved, removed or added between the two sessions"),
+    "gt_points_per_m2": Param(150.0, "density of gt/instances.ply surface samples (objects get ≥ 200 each)"),
+}
+
+_HOME = {"building": "home", "corridor": False}
+PRESETS: dict[str, dict] = {
+    "home3": {**_HOME, "rooms_min": 3, "rooms_max": 4, "free_angle_fraction": 0.33},
+    "home-manhattan": {**_HOME, "rooms_min": 3, "rooms_max": 5, "free_angle_fraction": 0.0},
+    "home-free": {**_HOME, "rooms_min": 3, "rooms_max": 5, "free_angle_fraction": 1.0},
+    "office8": {
+        "building": "office", "rooms_min": 8, "rooms_max": 8, "corridor": True, "free_angle_fraction": 0.15,
+        "room_area_m2": 14.0,
+    },
+    "tiny": {
+        **_HOME, "rooms_min": 2, "rooms_max": 2, "room_area_m2": 11.0, "free_angle_fraction": 0.33,
+        "width": 160, "height": 120, "fps": 2.0, "spin_probability": 0.0,
+    },
+}
+DEFAULT_PRESET = "home3"

@@ -1,0 +1,223 @@
+"""The robot's drive through a layout: a smooth path through every room, and the camera on a pan-tilt unit.
+
+Every room gets a viewpoint (its most open spot; large rooms two). Rooms are visited depth-first
+over the doors, and the path goes through the centre of each door it crosses: shortest paths on the
+free-space grid (cost rising near obstacles) join the waypoints, a smoothing spline through them is
+driven at constant speed, and at some viewpoints the robot turns 360° in place. The base heads
+along the path; the camera, `camera_height` above the floor and `camera_forward` ahead of the base
+centre, pans in slow sweeps (to see the walls it drives along) and tilts ±10° (floor to ceiling).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.interpolate import splev, splprep
+from scipy.ndimage import gaussian_filter1d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from pipelines.core.se3 import make_T, so3_exp
+from pipelines.errors import BadInputError
+from pipelines.synth.grid import Grid
+from pipelines.synth.layout import Layout
+
+_RES = 0.05
+_R_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # base x fwd, y left, z up
+
+
+@dataclass
+class Trajectory:
+    """Per frame: timestamp (s), base pose (x, y, yaw), camera mount T_base_cam and T_world_cam."""
+
+    timestamps: np.ndarray
+    base: np.ndarray  # (N, 3)
+    T_base_cam: np.ndarray  # (N, 4, 4)
+    T_world_cam: np.ndarray  # (N, 4, 4)
+
+    def __len__(self) -> int:
+        return len(self.timestamps)
+
+
+def plan_trajectory(layout: Layout, config: dict, seed: int) -> Trajectory:
+    """The ground-truth camera trajectory of a layout (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    grid = Grid.around(layout, _RES)
+    clearance = grid.clearance(grid.free_space(layout, max_object_bottom=config["camera_height"]))
+    ok = clearance > config["robot_radius"]
+    rooms = _viewpoints(layout, grid, ok, clearance)
+    if not rooms:
+        raise BadInputError(None, f"layout {layout.name!r}: no room has space for a robot of radius "
+                                  f"{config['robot_radius']} m")
+    waypoints, spins = _tour(layout, grid, ok, rooms, config, rng)
+    path = _route(grid, ok, clearance, waypoints)
+    dense, spin_s = _smooth(path, grid, clearance, config["robot_radius"], [waypoints[i] for i in spins])
+    return _drive(dense, spin_s, config, rng)
+
+
+def _viewpoints(layout: Layout, grid: Grid, ok: np.ndarray, clearance: np.ndarray) -> dict[int, list[np.ndarray]]:
+    """Room id → its viewpoints: the most open free spot, plus a far second one in large rooms."""
+    out = {}
+    for room in layout.rooms:
+        inside = grid.polygon_mask(np.asarray(room.polygon)) & ok
+        if not inside.any():
+            continue
+        score = np.where(inside, clearance, -1)
+        r, c = np.unravel_index(np.argmax(score), score.shape)
+        points = [grid.to_world(np.array(r), np.array(c))]
+        area = inside.sum() * _RES**2
+        if area > 10.0:
+            rr, cc = np.nonzero(inside & (clearance > 0.6))
+            if len(rr):
+                far = np.hypot(rr - r, cc - c)
+                k = int(np.argmax(far))
+                if far[k] * _RES > 1.5:
+                    points.append(grid.to_world(rr[k], cc[k]))
+        out[room.id] = points
+    return out
+
+
+def _room_at(layout: Layout, grid: Grid, p: np.ndarray) -> int | None:
+    col, row = np.round(grid.to_px(p)).astype(int)
+    for room in layout.rooms:
+        if grid.polygon_mask(np.asarray(room.polygon))[row, col]:
+            return room.id
+    return None
+
+
+def _tour(layout: Layout, grid: Grid, ok: np.ndarray, rooms: dict[int, list[np.ndarray]], config: dict,
+          rng: np.random.Generator) -> tuple[list[np.ndarray], list[int]]:
+    """Waypoints (viewpoints in depth-first room order, door centres between) and which ones spin."""
+    doors: dict[tuple[int, int], np.ndarray] = {}
+    for wall, op in layout.openings:
+        if op.kind != "door":
+            continue
+        a, b = np.asarray(wall.start), np.asarray(wall.end)
+        u = (b - a) / wall.length
+        centre = a + u * (op.along[0] + op.along[1]) / 2
+        n = np.array([-u[1], u[0]]) * (wall.thickness / 2 + 0.2)
+        ra, rb = _room_at(layout, grid, centre + n), _room_at(layout, grid, centre - n)
+        if ra is not None and rb is not None and ra != rb:
+            doors.setdefault((ra, rb), centre)
+            doors.setdefault((rb, ra), centre)
+    start = max(rooms, key=lambda i: len(rooms[i]))
+    order, stack, seen = [], [start], set()
+    while stack:
+        room = stack.pop()
+        if room in seen:
+            continue
+        seen.add(room)
+        order.append(room)
+        stack += [b for (a, b) in doors if a == room and b not in seen and b in rooms][::-1]
+    order += [r for r in rooms if r not in seen]  # rooms without a door we know of: still visit them
+    waypoints, spins = [], []
+    for k, room in enumerate(order):
+        if k and (order[k - 1], room) in doors:
+            waypoints.append(doors[(order[k - 1], room)])
+        for j, p in enumerate(rooms[room]):
+            if j == 0 and (k == 0 or rng.random() < config["spin_probability"]):
+                spins.append(len(waypoints))
+            waypoints.append(p)
+    return waypoints, spins
+
+
+def _route(grid: Grid, ok: np.ndarray, clearance: np.ndarray, waypoints: list[np.ndarray]) -> np.ndarray:
+    """Shortest grid paths between consecutive waypoints, cost rising within 0.8 m of obstacles."""
+    h, w = ok.shape
+    idx = np.full(ok.shape, -1, np.int64)
+    idx[ok] = np.arange(ok.sum())
+    rows, cols, vals = [], [], []
+    cost = 1.0 + 3.0 * np.clip(0.8 - clearance, 0, None)
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = ok[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
+        b = ok[max(0, dr) :, max(0, dc) : w + min(0, dc) or None][: a.shape[0], : a.shape[1]]
+        src = idx[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
+        dst = idx[max(0, dr) :, max(0, dc) : w + min(0, dc) or None][: a.shape[0], : a.shape[1]]
+        csrc = cost[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
+        m = a & b
+        rows.append(src[m])
+        cols.append(dst[m])
+        vals.append(np.hypot(dr, dc) * csrc[m])
+    n = int(ok.sum())
+    graph = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    rr, cc = np.nonzero(ok)
+
+    def node(p: np.ndarray) -> int:
+        col, row = grid.to_px(p)
+        return int(idx[rr, cc][np.argmin(np.hypot(rr - row, cc - col))])
+
+    nodes = [node(p) for p in waypoints]
+    pieces = [grid.to_world(rr[nodes[:1]], cc[nodes[:1]])]
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        _, pred = dijkstra(graph, directed=False, indices=a, return_predecessors=True)
+        chain = [b]
+        while chain[-1] != a and pred[chain[-1]] >= 0:
+            chain.append(pred[chain[-1]])
+        chain = chain[::-1][1:]
+        pieces.append(grid.to_world(rr[chain], cc[chain]))
+    return np.concatenate(pieces)
+
+
+def _smooth(path: np.ndarray, grid: Grid, clearance: np.ndarray, radius: float,
+            spin_points: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """A dense (2 cm) smooth path keeping ≥ 0.8 robot radii of clearance, and the arc length of each spin."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
+    path = path[keep]
+    if len(path) < 4:
+        path = np.vstack([path, path[-1:] + [[0.3, 0.0]], path[-1:] + [[0.3, 0.3]], path[-1:] + [[0.0, 0.3]]])
+    simple = cv2.approxPolyDP(path.astype(np.float32).reshape(-1, 1, 2), 0.05, False).reshape(-1, 2)
+    seg = np.linalg.norm(np.diff(simple, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    knots = np.interp(np.arange(0.0, s[-1], 0.2), s, np.arange(len(simple)))
+    pts = np.array([np.interp(knots, np.arange(len(simple)), simple[:, i]) for i in range(2)])
+    for smoothing in (0.02, 0.005, 0.001, 0.0):
+        tck, _ = splprep(pts, s=smoothing * pts.shape[1], k=min(3, pts.shape[1] - 1))
+        dense = np.array(splev(np.linspace(0, 1, max(int(s[-1] / 0.005), 10)), tck)).T
+        step = np.linalg.norm(np.diff(dense, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(step)])
+        dense = np.array([np.interp(np.arange(0, arc[-1], 0.02), arc, dense[:, i]) for i in range(2)]).T
+        col, row = np.round(grid.to_px(dense)).astype(int).T
+        if (clearance[row, col] >= 0.8 * radius).all():
+            break
+    spin_s = np.array([np.argmin(np.linalg.norm(dense - p, axis=1)) * 0.02 for p in spin_points])
+    return dense, spin_s
+
+
+def _drive(dense: np.ndarray, spin_s: np.ndarray, config: dict, rng: np.random.Generator) -> Trajectory:
+    """Time-sample the drive: constant speed, smooth-stepped 360° spins, pan sweeps and tilt."""
+    speed = config["speed"]
+    spin_time = 360.0 / config["spin_rate_deg"]
+    move_end = len(dense) * 0.02 / speed
+    total = move_end + spin_time * len(spin_s)
+    n = config["frames"] or max(int(total * config["fps"]), 2)
+    t = np.linspace(0.0, total, n)
+    # time → arc length and spin angle; spin k starts when the robot reaches spin_s[k]
+    starts = np.sort(spin_s) / speed + spin_time * np.arange(len(spin_s))
+    s = np.empty(n)
+    spin = np.zeros(n)
+    for k, t0 in enumerate(starts):
+        done = t >= t0 + spin_time
+        during = (t >= t0) & ~done
+        x = (t[during] - t0) / spin_time
+        spin[during] += 2 * np.pi * x * x * (3 - 2 * x)
+        spin[done] += 2 * np.pi
+    paused = np.array([np.clip(ti - starts, 0, spin_time).sum() for ti in t])
+    s = np.clip((t - paused) * speed, 0, (len(dense) - 1) * 0.02)
+    tangent = np.gradient(dense, axis=0)
+    heading = gaussian_filter1d(np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0])), 15, mode="nearest")
+    i = np.clip(s / 0.02, 0, len(dense) - 1)
+    xy = np.array([np.interp(i, np.arange(len(dense)), dense[:, j]) for j in range(2)]).T
+    yaw = np.interp(i, np.arange(len(dense)), heading) + spin
+    phase = rng.uniform(0, 2 * np.pi, 3)
+    envelope = np.clip(np.sin(2 * np.pi * t / 23.0 + phase[0]), 0, 1) ** 2
+    pan = np.radians(config["sweep_deg"]) * np.sin(2 * np.pi * t / 7.0 + phase[1]) * envelope
+    tilt = np.radians(config["camera_pitch_deg"] + 10.0 * np.sin(2 * np.pi * t / 11.0 + phase[2]))
+    T_base_cam = np.array([
+        make_T(so3_exp([0, 0, p]) @ so3_exp([0, -q, 0]) @ _R_OPTICAL,
+               [config["camera_forward"], 0.0, config["camera_height"]])
+        for p, q in zip(pan, tilt, strict=True)
+    ])
+    T_world_base = np.array([make_T(so3_exp([0, 0, a]), [x, y, 0.0]) for (x, y), a in zip(xy, yaw, strict=True)])
+    return Trajectory(t, np.column_stack([xy, yaw]), T_base_cam, T_world_base @ T_base_cam)

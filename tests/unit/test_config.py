@@ -1,0 +1,161 @@
+"""Stage configuration: layers default → preset → TOML file → --set, unknown keys, type checks, values."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from pipelines.errors import ConfigError
+from pipelines.io.config import Param, describe, parse_value, resolve_config
+
+SPEC = {
+    "voxel_m": Param(0.05, "voxel size"),
+    "iterations": Param(10, "solver iterations"),
+    "refine": Param(True, "refine planes"),
+    "name": Param("walls", "output name"),
+    "thresholds": Param([0.25, 0.5], "IoU thresholds"),
+    "backend": Param("boxes", "object backend", choices=("boxes", "voxels")),
+    "seed": Param(None, "random seed (None: random)"),
+    "camera.fx": Param(525.0, "focal length"),
+}
+PRESETS = {"fast": {"voxel_m": 0.1, "iterations": 3}, "fine": {"voxel_m": 0.02}}
+VALID_KEYS = "backend, camera.fx, iterations, name, refine, seed, thresholds, voxel_m"
+
+
+def _toml(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "stage.toml"
+    path.write_text(text)
+    return path
+
+
+def test_defaults() -> None:
+    assert resolve_config(SPEC) == {k: p.default for k, p in SPEC.items()}
+
+
+def test_each_layer_overrides_the_previous(tmp_path: Path) -> None:
+    file = _toml(tmp_path, "iterations = 5\nname = 'from-file'\n[camera]\nfx = 500\n")
+    config = resolve_config(SPEC, PRESETS, "fast", file, ["name=from-set", "refine=false"])
+    assert config["voxel_m"] == 0.1  # preset over default
+    assert config["iterations"] == 5  # file over preset
+    assert config["name"] == "from-set"  # --set over file
+    assert config["refine"] is False
+    assert config["camera.fx"] == 500.0 and isinstance(
+        config["camera.fx"], float
+    )  # nested table, int → float
+    assert config["thresholds"] == [0.25, 0.5]  # untouched default
+
+
+def test_preset_alone() -> None:
+    assert resolve_config(SPEC, PRESETS, "fine")["voxel_m"] == 0.02
+    assert resolve_config(SPEC, PRESETS, "fine")["iterations"] == 10
+
+
+def test_later_set_wins() -> None:
+    assert resolve_config(SPEC, overrides=["iterations=2", " iterations = 4 "])["iterations"] == 4
+
+
+def test_unknown_preset_lists_the_presets() -> None:
+    with pytest.raises(ConfigError) as err:
+        resolve_config(SPEC, PRESETS, "turbo")
+    assert str(err.value) == "--preset: unknown preset 'turbo' (valid presets: fast, fine)"
+
+
+@pytest.mark.parametrize("layer", ["preset", "file", "set"])
+def test_unknown_key_names_its_source_and_lists_valid_keys(layer: str, tmp_path: Path) -> None:
+    file = _toml(tmp_path, "voxl_m = 0.1\n")
+    kwargs: dict[str, Any] = {
+        "preset": {"presets": {"bad": {"voxl_m": 0.1}}, "preset": "bad"},
+        "file": {"config_file": file},
+        "set": {"overrides": ["voxl_m=0.1"]},
+    }[layer]
+    source = {"preset": "preset 'bad'", "file": str(file), "set": "--set"}[layer]
+    with pytest.raises(ConfigError) as err:
+        resolve_config(SPEC, **kwargs)
+    assert str(err.value) == f"{source}: unknown key 'voxl_m' (valid keys: {VALID_KEYS})"
+    assert err.value.exit_code == 2
+
+
+def test_nested_table_key_must_exist(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"unknown key 'camera.fy'"):
+        resolve_config(SPEC, config_file=_toml(tmp_path, "[camera]\nfy = 1.0\n"))
+
+
+@pytest.mark.parametrize(
+    ("item", "value"),
+    [
+        ("iterations=3.0", 3),  # integral float → int
+        ("voxel_m=1", 1.0),  # int → float
+        ("thresholds=[0.1]", [0.1]),
+        ("backend=voxels", "voxels"),
+        ("seed=7", 7),  # None default: anything
+        ("name='two words'", "two words"),
+    ],
+)
+def test_accepted_values(item: str, value: Any) -> None:
+    key = item.split("=")[0]
+    got = resolve_config(SPEC, overrides=[item])[key]
+    assert got == value and type(got) is type(value)
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("iterations=3.5", "iterations must be an integer, got 3.5"),
+        ("iterations=true", "iterations must be an integer, got True"),
+        ("voxel_m=small", "voxel_m must be a number, got 'small'"),
+        ("refine=1", "refine must be true or false, got 1"),
+        ("name=3", "name must be a string, got 3"),
+        ("thresholds=0.5", "thresholds must be a list, got 0.5"),
+        ("backend=mesh", "backend must be one of 'boxes', 'voxels', got 'mesh'"),
+    ],
+)
+def test_wrong_types_are_errors(item: str, message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        resolve_config(SPEC, overrides=[item])
+    assert str(err.value) == f"--set: {message}"
+
+
+@pytest.mark.parametrize("item", ["iterations", "=3", "  =3"])
+def test_set_needs_key_and_value(item: str) -> None:
+    with pytest.raises(ConfigError, match=r"^--set: expected key=value"):
+        resolve_config(SPEC, overrides=[item])
+
+
+def test_config_file_problems_name_the_file(tmp_path: Path) -> None:
+    missing = tmp_path / "absent.toml"
+    with pytest.raises(ConfigError) as err:
+        resolve_config(SPEC, config_file=missing)
+    assert str(err.value) == f"{missing}: missing"
+    bad = _toml(tmp_path, "voxel_m = = 1\n")
+    with pytest.raises(ConfigError) as err:
+        resolve_config(SPEC, config_file=bad)
+    assert str(err.value).startswith(f"{bad}: not valid TOML (")
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("raw", "value"),
+    [
+        ("3", 3),
+        ("-2.5", -2.5),
+        ("1e-3", 0.001),
+        ("true", True),
+        ("false", False),
+        ("[1, 2.5]", [1, 2.5]),
+        ('"quoted"', "quoted"),
+        ("plain words", "plain words"),
+        ("out/kitchen.ply", "out/kitchen.ply"),
+        ("", ""),
+    ],
+)
+def test_parse_value(raw: str, value: Any) -> None:
+    got = parse_value(raw)
+    assert got == value and type(got) is type(value)
+
+
+def test_describe_lists_every_key_with_default_and_doc() -> None:
+    lines = describe(SPEC).splitlines()
+    assert len(lines) == len(SPEC)
+    assert lines[0] == "voxel_m = 0.05: voxel size"

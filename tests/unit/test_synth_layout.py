@@ -1,0 +1,103 @@
+"""Layouts: procedural generation per preset, JSON round trip, and bad layout files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipelines.errors import BadInputError
+from pipelines.io.config import resolve_config
+from pipelines.synth.catalog import CATEGORIES, CLASSES
+from pipelines.synth.coco_labels import COCO_LABELS
+from pipelines.synth.layout import Layout
+from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.procedural import generate_layout
+
+
+def _layout(preset: str, seed: int = 0) -> Layout:
+    return generate_layout(resolve_config(SPEC, PRESETS, preset), seed)
+
+
+def _right_angled(az: float) -> bool:
+    return abs(np.sin(2 * az)) < 1e-6
+
+
+@pytest.mark.parametrize("preset", list(PRESETS))
+def test_procedural_layouts_are_valid_homes(preset: str) -> None:
+    cfg = resolve_config(SPEC, PRESETS, preset)
+    for seed in range(2):
+        layout = generate_layout(cfg, seed)
+        assert cfg["rooms_min"] <= len(layout.rooms) <= cfg["rooms_max"]
+        assert {r.category for r in layout.rooms} <= set(CATEGORIES)
+        assert all(0.08 <= w.thickness <= 0.3 for w in layout.walls)
+        assert {o.label for o in layout.objects} <= set(CLASSES)
+        assert all(o.in_label_set == (o.label in COCO_LABELS) for o in layout.objects)
+        # every room reachable through doors
+        doors = [(w, o) for w, o in layout.openings if o.kind == "door"]
+        assert len(doors) >= len(layout.rooms) - 1
+    if cfg["corridor"]:
+        assert "corridor" in {r.category for r in layout.rooms}
+
+
+def test_angle_presets() -> None:
+    manhattan = [w for s in range(2) for w in _layout("home-manhattan", s).walls]
+    free = [w for s in range(2) for w in _layout("home-free", s).walls]
+    mixed = [w for s in range(4) for w in _layout("home3", s).walls]
+    assert all(_right_angled(w.azimuth) for w in manhattan)
+    assert np.mean([_right_angled(w.azimuth) for w in free]) < 0.2
+    assert 0.1 < 1 - np.mean([_right_angled(w.azimuth) for w in mixed]) < 0.6
+
+
+def test_objects_include_ood_and_distractors() -> None:
+    objects = [o for s in range(2) for o in _layout("home3", s).objects]
+    assert 0.15 < np.mean([not o.in_label_set for o in objects]) < 0.7
+    assert any(o.distractor for o in objects)
+
+
+def test_layout_round_trip(tmp_path: Path) -> None:
+    layout = _layout("home3")
+    layout.save(tmp_path / "layout.json")
+    again = Layout.load(tmp_path / "layout.json", COCO_LABELS)
+    assert again.to_json() == layout.to_json()
+
+
+def _edit(tmp_path: Path, fn) -> Path:
+    data = _layout("tiny").to_json()
+    fn(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d.update(format="other/1"), "unknown format"),
+        (lambda d: d["walls"][0].pop("thickness"), "missing key 'thickness'"),
+        (lambda d: d["walls"][0]["openings"].append(
+            {"id": 99, "kind": "door", "along": [0, 99.0], "z": [0, 2]}), "must lie within the wall"),
+        (lambda d: d["walls"][0]["openings"].append(
+            {"id": 98, "kind": "arch", "along": [0, 0.1], "z": [0, 2]}), "kind must be one of"),
+        (lambda d: d["rooms"].append(dict(d["rooms"][0])), "duplicate room ids"),
+        (lambda d: d["objects"][0].update(size=[0, 1, 1]), "size must be positive"),
+        (lambda d: d["objects"][0].update(mesh="nowhere.ply"), "not found"),
+        (lambda d: d["rooms"][0].update(height="high"), "must be a finite number"),
+    ],
+)
+def test_bad_layout_names_the_file(tmp_path: Path, edit, message: str) -> None:
+    path = _edit(tmp_path, edit)
+    with pytest.raises(BadInputError, match=message) as exc:
+        Layout.load(path)
+    assert exc.value.path == str(path)
+
+
+def test_unreadable_layout(tmp_path: Path) -> None:
+    bad = tmp_path / "x.json"
+    bad.write_text("{not json")
+    with pytest.raises(BadInputError, match="not valid JSON"):
+        Layout.load(bad)
+    with pytest.raises(BadInputError, match="missing"):
+        Layout.load(tmp_path / "none.json")
