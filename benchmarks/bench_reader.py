@@ -21,6 +21,7 @@ from benchmarks.common import alternate, median, require_data
 from pipelines.io.config import resolve_config
 from pipelines.io.importers import IMPORTERS
 from pipelines.io.importers.common import ImportOptions, import_scan
+from pipelines.io.parallel import default_workers
 from pipelines.io.scan_reader import Scan
 
 DATASET = "7scenes_redkitchen_1000"
@@ -52,23 +53,32 @@ def run() -> dict[str, Any]:
             (str(dst / r), None if d is None else str(dst / d))
             for r, d in zip(scan.rgb_paths, scan.depth_paths, strict=True)
         ]
-        assert _reader(scan) == len(scan), "every frame of the kitchen must decode"  # also warms the cache
+        if _reader(scan) != len(scan):  # this first pass also warms the page cache
+            raise RuntimeError(f"{DATASET}: {len(scan.skipped)} frames did not decode")
+        load_before = os.getloadavg()[0]
         times = alternate(
             {"reader": lambda: _reader(scan), "serial_imread": lambda: _serial_imread(paths)}, ROUNDS
         )
+    load_after = os.getloadavg()[0]
     n = len(paths)
-    fps = {name: n / median(t) for name, t in times.items()}
+    fps = {name: n / median(t.wall_s) for name, t in times.items()}
     ratio = fps["reader"] / fps["serial_imread"]
     return {
         "dataset": DATASET,
         "frames": n,
         "resolution": f"{scan.camera.width}×{scan.camera.height}",
         "rounds": ROUNDS,
-        "reader_workers": min(4, os.cpu_count() or 1),
+        "reader_workers": default_workers(),
+        # With every core busy (load ≥ cores) background decoding has no core to run on; the ratio
+        # then falls to that of the CPU times below.
+        "load_average": {"before": round(load_before, 2), "after": round(load_after, 2)},
         "reader_fps": round(fps["reader"], 1),
         "serial_imread_fps": round(fps["serial_imread"], 1),
         "ratio": round(ratio, 3),
         "target_ratio": TARGET_RATIO,
         "target_met": ratio >= TARGET_RATIO,
-        "rounds_fps": {name: [round(n / t, 1) for t in ts] for name, ts in times.items()},
+        # CPU time per frame (all threads): the reader's extra work over bare decoding, which is what
+        # remains of its advantage when every core is busy.
+        "cpu_ms_per_frame": {name: round(1000 * median(t.cpu_s) / n, 3) for name, t in times.items()},
+        "rounds_fps": {name: [round(n / w, 1) for w in t.wall_s] for name, t in times.items()},
     }

@@ -6,6 +6,7 @@ import os
 import statistics
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,16 +28,25 @@ def require_data(name: str) -> Path:
     return path
 
 
-def alternate(contenders: dict[str, Callable[[], object]], rounds: int) -> dict[str, list[float]]:
-    """Wall-clock seconds of each contender over `rounds`, interleaved (and in reversed order every
-    other round) so that drifts of a noisy machine hit every contender alike."""
-    times: dict[str, list[float]] = {name: [] for name in contenders}
+@dataclass
+class Timings:
+    """Per-round wall-clock and process CPU seconds (all threads) of one contender."""
+
+    wall_s: list[float] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)
+
+
+def alternate(contenders: dict[str, Callable[[], object]], rounds: int) -> dict[str, Timings]:
+    """Time each contender over `rounds`, interleaved (and in reversed order every other round) so
+    that drifts of a noisy machine hit every contender alike."""
+    times = {name: Timings() for name in contenders}
     names = list(contenders)
     for r in range(rounds):
         for name in names if r % 2 == 0 else reversed(names):
-            t0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             contenders[name]()
-            times[name].append(time.perf_counter() - t0)
+            times[name].wall_s.append(time.perf_counter() - w0)
+            times[name].cpu_s.append(time.process_time() - c0)
     return times
 
 

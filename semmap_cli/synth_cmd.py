@@ -12,7 +12,9 @@ from pipelines.synth.presets import DEFAULT_PRESET, DETECTORS, POSE_MODELS, PRES
 from semmap_cli.ui import Ui, command
 
 
-@click.command("synth", help=f"""Generate a synthetic RGB-D scan with exact ground truth.
+@click.command(
+    "synth",
+    help=f"""Generate a synthetic RGB-D scan with exact ground truth.
 
 Procedural homes and offices (or a given layout file) are rendered along a robot's drive with a
 Kinect-like depth model, noisy poses with their covariance, a simulated detector and gt/ (floor
@@ -27,7 +29,8 @@ Example:
   semmap synth out/home --seed 3
   semmap synth out/office --preset office8 --poses drifting --detector harsh --frames 400
   semmap synth out/plan --layout my_plan.json --set depth_noise=false
-""")
+""",
+)
 @click.argument("out", type=click.Path(path_type=Path))
 @click.option("--preset", default=DEFAULT_PRESET, show_default=True, type=click.Choice(list(PRESETS)))
 @click.option("--seed", type=int, default=None, help="Random seed (default 0).")
@@ -43,16 +46,37 @@ Example:
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one key.")
 @click.option("--force", is_flag=True, help="Replace OUT if it exists.")
 @command
-def synth(out: Path, preset: str, seed: int | None, layout_file: Path | None, poses: str | None,
-          detector: str | None, frames: int | None, width: int | None, height: int | None,
-          sessions: str | None, change: float | None, config_file: Path | None, overrides: tuple[str, ...],
-          force: bool, ui: Ui) -> None:
+def synth(
+    out: Path,
+    preset: str,
+    seed: int | None,
+    layout_file: Path | None,
+    poses: str | None,
+    detector: str | None,
+    frames: int | None,
+    width: int | None,
+    height: int | None,
+    sessions: str | None,
+    change: float | None,
+    config_file: Path | None,
+    overrides: tuple[str, ...],
+    force: bool,
+    ui: Ui,
+) -> None:
     if any(o.split("=", 1)[0] == "help" for o in overrides):
         click.echo(describe(SPEC))
         return
-    options = {"seed": seed, "layout": None if layout_file is None else str(layout_file), "poses": poses,
-               "detector": detector, "frames": frames, "width": width, "height": height,
-               "sessions": None if sessions is None else int(sessions), "change": change}
+    options = {
+        "seed": seed,
+        "layout": None if layout_file is None else str(layout_file),
+        "poses": poses,
+        "detector": detector,
+        "frames": frames,
+        "width": width,
+        "height": height,
+        "sessions": None if sessions is None else int(sessions),
+        "change": change,
+    }
     explicit = [f"{k}={json.dumps(v)}" for k, v in options.items() if v is not None]
     config = resolve_config(SPEC, PRESETS, preset, config_file, [*overrides, *explicit])
     from pipelines.synth.generate import run  # the renderer stack loads only when synth runs
@@ -62,12 +86,16 @@ def synth(out: Path, preset: str, seed: int | None, layout_file: Path | None, po
         ui.table(
             f"synthetic scan → {s['path']}",
             [
-                ("layout", f"{summary['layout']}: {summary['rooms']} rooms, {summary['walls']} walls, "
-                           f"{summary['openings']} openings, {summary['objects']} objects"),
+                (
+                    "layout",
+                    f"{summary['layout']}: {summary['rooms']} rooms, {summary['walls']} walls, "
+                    f"{summary['openings']} openings, {summary['objects']} objects",
+                ),
                 ("frames", f"{s['frames']} over {s['duration_s']:.1f} s"),
                 ("poses", s["poses"]),
                 ("detector", s["detector"]),
-                ("detections", s["detections"].get("detections") if s["detections"] else None),
+                ("detections", s["detections"].get("rows") if s["detections"] else None),
+                ("never seen", "; ".join(f"{k} {v}" for k, v in s["unseen"].items()) or "nothing"),
                 ("render speed (frames/s)", s["fps"]),
                 ("time (s)", round(s["time_s"], 2)),
             ],

@@ -10,7 +10,7 @@ import os
 import shutil
 import uuid
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 from pipelines.errors import BadInputError
@@ -59,7 +59,5 @@ def _make_parents(parent: Path) -> list[Path]:
 
 
 def _rmdir_if_empty(d: Path) -> None:
-    try:
+    with suppress(OSError):
         d.rmdir()
-    except OSError:
-        pass

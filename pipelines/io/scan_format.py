@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,49 @@ FRAMES_SCHEMA = pa.schema(
         pa.field("pose_cov", pa.list_(pa.float64(), 36), nullable=True),
     ]
 )
+
+
+def _is_string(t: pa.DataType) -> bool:
+    return pa.types.is_string(t) or pa.types.is_large_string(t)
+
+
+def _is_number(t: pa.DataType) -> bool:
+    return pa.types.is_floating(t) or pa.types.is_integer(t)
+
+
+def _is_number_list(t: pa.DataType) -> bool:
+    is_list = pa.types.is_list(t) or pa.types.is_fixed_size_list(t) or pa.types.is_large_list(t)
+    return is_list and _is_number(t.value_type)
+
+
+ColumnTypes = dict[str, tuple[Callable[[pa.DataType], bool], str]]
+
+# What each column's Arrow type must be (checked when present); an all-null optional column may
+# have the null type.
+FRAMES_COLUMN_TYPES: ColumnTypes = {
+    "frame": (pa.types.is_integer, "integer"),
+    "timestamp": (_is_number, "number"),
+    "rgb": (_is_string, "string"),
+    "depth": (lambda t: _is_string(t) or pa.types.is_null(t), "string"),
+    "T_world_cam": (_is_number_list, "list of numbers"),
+    "pose_cov": (lambda t: _is_number_list(t) or pa.types.is_null(t), "list of numbers"),
+}
+DETECTIONS_COLUMN_TYPES: ColumnTypes = {
+    "frame": (pa.types.is_integer, "integer"),
+    "det": (pa.types.is_integer, "integer"),
+    "label": (_is_string, "string"),
+    "score": (_is_number, "number"),
+    "probs": (_is_number_list, "list of numbers"),
+    "box": (_is_number_list, "list of numbers"),
+}
+
+
+def column_type_problem(schema: pa.Schema, types: ColumnTypes) -> str | None:
+    """The first column of `schema` whose type is wrong, as a problem message, or None."""
+    for name, (ok, kind) in types.items():
+        if name in schema.names and not ok(schema.field(name).type):
+            return f"column {name} must be {kind}, got {schema.field(name).type}"
+    return None
 
 
 def camera_problem(camera: PinholeCamera) -> str | None:
@@ -111,3 +155,18 @@ class ScanMeta:
 
     def save(self, path: Path) -> None:
         path.write_text(json.dumps(self.to_json(), indent=2) + "\n")
+
+# detections.parquet (docs/detections-format.md): things and stuff of a panoptic detector per frame.
+DETECTIONS_SCHEMA = pa.schema(
+    [
+        pa.field("frame", pa.int32(), nullable=False),
+        pa.field("det", pa.int32(), nullable=False),
+        pa.field("label", pa.string(), nullable=False),
+        pa.field("label_index", pa.int32(), nullable=False),
+        pa.field("score", pa.float32(), nullable=False),
+        pa.field("probs", pa.list_(pa.float32()), nullable=False),
+        pa.field("box", pa.list_(pa.float32(), 4), nullable=False),
+        pa.field("mask", pa.string(), nullable=False),
+        pa.field("kind", pa.string(), nullable=False),
+    ]
+)

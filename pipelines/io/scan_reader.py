@@ -8,7 +8,6 @@ raises BrokenFrameError when loaded; `iter_frames` skips it with a warning unles
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -22,40 +21,22 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import is_rigid
 from pipelines.errors import BadInputError, BrokenFrameError
 from pipelines.io.images import read_depth, read_rgb
-from pipelines.io.parallel import bounded_map
+from pipelines.io.parallel import bounded_map, default_workers, keep_frame_memory
 from pipelines.io.scan_format import (
     DETECTIONS_PARQUET,
+    FRAMES_COLUMN_TYPES,
     FRAMES_PARQUET,
     GT_DIR,
     POSE_RIGID_TOL,
     SCAN_JSON,
     ScanMeta,
+    column_type_problem,
 )
 
 log = logging.getLogger(__name__)
 
 SkipCallback = Callable[[BrokenFrameError], None]
 _REQUIRED_COLUMNS = ("frame", "timestamp", "rgb", "depth", "T_world_cam")
-
-
-def _is_string(t: pa.DataType) -> bool:
-    return pa.types.is_string(t) or pa.types.is_large_string(t)
-
-
-def _is_number_list(t: pa.DataType) -> bool:
-    is_list = pa.types.is_list(t) or pa.types.is_fixed_size_list(t) or pa.types.is_large_list(t)
-    return is_list and (pa.types.is_floating(t.value_type) or pa.types.is_integer(t.value_type))
-
-
-# What each column's Arrow type must be; an all-null optional column may have the null type.
-_COLUMN_TYPES: dict[str, tuple[Callable[[pa.DataType], bool], str]] = {
-    "frame": (pa.types.is_integer, "integer"),
-    "timestamp": (lambda t: pa.types.is_floating(t) or pa.types.is_integer(t), "number"),
-    "rgb": (_is_string, "string"),
-    "depth": (lambda t: _is_string(t) or pa.types.is_null(t), "string"),
-    "T_world_cam": (_is_number_list, "list of numbers"),
-    "pose_cov": (lambda t: _is_number_list(t) or pa.types.is_null(t), "list of numbers"),
-}
 
 
 @dataclass
@@ -171,7 +152,9 @@ class Scan:
             raise BrokenFrameError(where, "pose is not a rigid transform (rotation not orthonormal)", fid)
         cov = self.pose_covs[i]
         if cov is not None and not _is_covariance(cov):
-            raise BrokenFrameError(where, "pose_cov is not a finite symmetric positive semi-definite 6×6 matrix", fid)
+            raise BrokenFrameError(
+                where, "pose_cov is not a finite symmetric positive semi-definite 6×6 matrix", fid
+            )
         return Frame(
             index=i, frame=fid, timestamp=float(self.timestamps[i]), T_world_cam=T, pose_cov=cov,
             rgb_path=rgb_path, depth_path=None if depth_rel is None else self.root / depth_rel,
@@ -209,7 +192,8 @@ class Scan:
         unless `strict`, where the first one raises.
         """
         order = list(range(len(self))) if indices is None else list(indices)
-        workers = workers or min(4, os.cpu_count() or 1)
+        keep_frame_memory()
+        workers = workers or default_workers()
         prefetch = prefetch or 2 * workers
         with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="semmap-decode") as pool:
             for fut in bounded_map(pool, lambda i: self.load_frame(i, rgb, depth), order, prefetch):
@@ -240,9 +224,9 @@ def _read_frames_table(path: Path) -> pa.Table:
     missing = [c for c in _REQUIRED_COLUMNS if c not in table.column_names]
     if missing:
         raise BadInputError(path, f"missing columns: {', '.join(missing)}")
-    for col, (ok, kind) in _COLUMN_TYPES.items():
-        if col in table.column_names and not ok(table.schema.field(col).type):
-            raise BadInputError(path, f"column {col} must be {kind}, got {table.schema.field(col).type}")
+    problem = column_type_problem(table.schema, FRAMES_COLUMN_TYPES)
+    if problem is not None:
+        raise BadInputError(path, problem)
     if table.num_rows == 0:
         raise BadInputError(path, "empty scan (no frames)")
     for col in ("frame", "timestamp", "rgb", "T_world_cam"):

@@ -17,10 +17,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError, BrokenFrameError
-from pipelines.io.scan_format import FRAMES_PARQUET, GT_DIR
+from pipelines.io.scan_format import DETECTIONS_COLUMN_TYPES, FRAMES_PARQUET, GT_DIR, column_type_problem
 from pipelines.io.scan_reader import Scan
 
-DETECTION_COLUMNS = ("frame", "det", "label", "score", "probs", "box")
+DETECTION_COLUMNS = tuple(DETECTIONS_COLUMN_TYPES)
 _DEPTH_SAMPLE_STRIDE = 8
 
 
@@ -131,13 +131,19 @@ def _check_detections(scan: Scan, report: ValidationReport) -> None:
     if missing:
         report.problems.append((str(path), f"missing columns: {', '.join(missing)}"))
         return
+    problem = column_type_problem(table.schema, DETECTIONS_COLUMN_TYPES)
+    if problem is not None:
+        report.problems.append((str(path), problem))
+        return
     report.summary["detections"] = table.num_rows
+    if any(len(b) != 4 for b in table.column("box").to_pylist() if b is not None):
+        report.problems.append((str(path), "every box must have 4 values"))
     frames = set(table.column("frame").to_pylist())
     unknown = frames - set(scan.frame_ids.tolist())
     if unknown:
         report.problems.append((str(path), f"detections for {len(unknown)} frames not in {FRAMES_PARQUET}"))
     k = len(scan.meta.labels)
-    lengths = {len(p) for p in table.column("probs").to_pylist()}
+    lengths = {len(p) for p in table.column("probs").to_pylist() if p is not None}
     if lengths - {k, k + 1}:
         report.problems.append((str(path), f"probs must have {k} values (the labels of scan.json), "
                                            f"got lengths {sorted(lengths)}"))

@@ -1,11 +1,12 @@
-"""The 80 COCO class names (public names), in the usual order: the label set of synthetic scans."""
+"""The 80 COCO class names in the 2017 annotations' order and spelling (couch, tv, dining table, potted
+plant): the label set of synthetic scans."""
 
 COCO_LABELS: tuple[str, ...] = (
     "person",
     "bicycle",
     "car",
-    "motorbike",
-    "aeroplane",
+    "motorcycle",
+    "airplane",
     "bus",
     "train",
     "truck",
@@ -58,12 +59,12 @@ COCO_LABELS: tuple[str, ...] = (
     "donut",
     "cake",
     "chair",
-    "sofa",
-    "pottedplant",
+    "couch",
+    "potted plant",
     "bed",
-    "diningtable",
+    "dining table",
     "toilet",
-    "tvmonitor",
+    "tv",
     "laptop",
     "mouse",
     "remote",

@@ -42,7 +42,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from scipy import ndimage
 
-from pipelines.io.scan_format import DETECTIONS_PARQUET, GT_DIR
+from pipelines.io.scan_format import DETECTIONS_PARQUET, DETECTIONS_SCHEMA, GT_DIR
 
 if TYPE_CHECKING:
     from pipelines.io.scan_writer import ScanWriter
@@ -251,19 +251,6 @@ DETECTOR_PRESETS: dict[str, dict] = {
     ),
 }
 
-DETECTIONS_SCHEMA = pa.schema(
-    [
-        pa.field("frame", pa.int32(), nullable=False),
-        pa.field("det", pa.int32(), nullable=False),
-        pa.field("label", pa.string(), nullable=False),
-        pa.field("label_index", pa.int32(), nullable=False),
-        pa.field("score", pa.float32(), nullable=False),
-        pa.field("probs", pa.list_(pa.float32()), nullable=False),
-        pa.field("box", pa.list_(pa.float32(), 4), nullable=False),
-        pa.field("mask", pa.string(), nullable=False),
-        pa.field("kind", pa.string(), nullable=False),
-    ]
-)
 DETECTIONS_TRUTH_SCHEMA = pa.schema(
     [
         pa.field("frame", pa.int32(), nullable=False),
@@ -285,7 +272,7 @@ OBJECT_VISIBILITY_SCHEMA = pa.schema(
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class _Instance:
     """Per-object traits, drawn once: what it is confused with and how hard it is."""
 
@@ -296,7 +283,7 @@ class _Instance:
     ood_rate: float  # per-instance probability of an overconfident wrong label (out-of-set objects)
 
 
-@dataclass
+@dataclass(slots=True)
 class _Det:
     """One output row with its truth; the mask is kept PNG-encoded."""
 
@@ -336,7 +323,8 @@ def visible_fraction(mask: np.ndarray, full_area: int | None = None) -> float:
     """Visible pixels over the unoccluded projected area: `full_area` if known, else the convex hull."""
     area = int(np.count_nonzero(mask))
     if full_area is None:
-        hull = cv2.convexHull(cv2.findNonZero(mask.astype(np.uint8)))
+        contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        hull = cv2.convexHull(np.concatenate(contours))
         # Hull of pixel centres plus half its perimeter plus one: exact for axis-aligned rectangles.
         full_area = cv2.contourArea(hull) + cv2.arcLength(hull, True) / 2.0 + 1.0
     return min(area / max(full_area, 1.0), 1.0)
@@ -393,7 +381,9 @@ class SimulatedDetector:
         )
 
     def _nearest_in_set(self, name: str) -> int:
-        """OOD_NEAREST, else a stable hash of the name into OOD_FALLBACK (or the whole label set)."""
+        """The label set's other spelling of the name, OOD_NEAREST, else a stable hash into OOD_FALLBACK."""
+        if name in self._lookup:
+            return self._lookup[name]
         if OOD_NEAREST.get(name) in self._lookup:
             return self._lookup[OOD_NEAREST[name]]
         pool = sorted({self._lookup[n] for n in OOD_FALLBACK if n in self._lookup}) or list(range(self.k))

@@ -22,6 +22,7 @@ from pipelines.io.scan_format import GT_DIR, ScanMeta
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.io.stage import Progress, SilentProgress
 from pipelines.synth.coco_labels import COCO_LABELS
+from pipelines.synth.coverage import plan_coverage
 from pipelines.synth.detector import SimulatedDetector
 from pipelines.synth.ground_truth import Visibility, write_ground_truth
 from pipelines.synth.layout import Layout
@@ -31,7 +32,6 @@ from pipelines.synth.render import Renderer
 from pipelines.synth.scene import build_scene
 from pipelines.synth.sensor import sensor_depth
 from pipelines.synth.sessions import change_objects
-from pipelines.synth.trajectory import plan_trajectory
 
 KINECT = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5, 1000.0)
 
@@ -60,26 +60,49 @@ def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite:
         sessions.append((2, changed, changes))
     out = Path(out)
     context = atomic_directory(out, overwrite=overwrite) if len(sessions) > 1 else nullcontext(out)
-    summary: dict = {"out": str(out), "layout": layout.name, "rooms": len(layout.rooms),
-                     "walls": len(layout.walls), "openings": len(layout.openings), "objects": len(layout.objects),
-                     "sessions": []}
+    summary: dict = {
+        "out": str(out),
+        "layout": layout.name,
+        "rooms": len(layout.rooms),
+        "walls": len(layout.walls),
+        "openings": len(layout.openings),
+        "objects": len(layout.objects),
+        "sessions": [],
+    }
     with context as root:
         for session, lay, changes in sessions:
             dst = root / f"session{session}" if len(sessions) > 1 else root
             summary["sessions"].append(
-                _session(dst, lay, config, seed + 1000 * (session - 1), session, changes, progress,
-                         overwrite=overwrite and len(sessions) == 1)
+                _session(
+                    dst,
+                    lay,
+                    config,
+                    seed + 1000 * (session - 1),
+                    session,
+                    changes,
+                    progress,
+                    overwrite=overwrite and len(sessions) == 1,
+                )
             )
     return summary
 
 
-def _session(dst: Path, layout: Layout, config: dict, seed: int, session: int, changes: list[dict] | None,
-             progress: Progress, *, overwrite: bool) -> dict:
+def _session(
+    dst: Path,
+    layout: Layout,
+    config: dict,
+    seed: int,
+    session: int,
+    changes: list[dict] | None,
+    progress: Progress,
+    *,
+    overwrite: bool,
+) -> dict:
     t0 = time.perf_counter()
     camera = camera_for(config)
     mesh = build_scene(layout, seed)
     renderer = Renderer(mesh, camera, seed)
-    traj = plan_trajectory(layout, config, seed)
+    traj, unseen = plan_coverage(layout, renderer, config, seed)
     poses, covs = noisy_poses(traj, config, seed + 1)
     rng = np.random.default_rng(seed + 2)
     detector = None
@@ -99,19 +122,44 @@ def _session(dst: Path, layout: Layout, config: dict, seed: int, session: int, c
         for i in range(len(traj)):
             frame = renderer.render(traj.T_world_cam[i])
             depth = sensor_depth(frame.depth, frame.cos_incidence, config, rng)
-            writer.add_frame(i, float(traj.timestamps[i]), poses[i], rgb=frame.rgb, depth_m=depth,
-                             pose_cov=None if covs is None else covs[i])
+            writer.add_frame(
+                i,
+                float(traj.timestamps[i]),
+                poses[i],
+                rgb=frame.rgb,
+                depth_m=depth,
+                pose_cov=None if covs is None else covs[i],
+            )
             visibility.add(frame.element, renderer.openings_seen(traj.T_world_cam[i], frame.depth))
             if detector is not None:
                 detector.detect(i, frame.instance, frame.stuff, depth)
             progress.advance()
         detections = detector.write(writer) if detector is not None else {}
-        write_ground_truth(writer.path(GT_DIR), layout, mesh, traj.timestamps, traj.T_world_cam, visibility,
-                           session, config["gt_points_per_m2"], seed)
+        write_ground_truth(
+            writer.path(GT_DIR),
+            layout,
+            mesh,
+            traj.timestamps,
+            traj.T_world_cam,
+            visibility,
+            session,
+            config["gt_points_per_m2"],
+            seed,
+        )
         if changes is not None:
             writer.path(f"{GT_DIR}/changes.json").write_text(json.dumps(changes, indent=1) + "\n")
     progress.finish()
     elapsed = time.perf_counter() - t0
-    return {"path": str(dst), "session": session, "frames": len(traj), "duration_s": float(traj.timestamps[-1]),
-            "poses": config["poses"], "detector": config["detector"], "detections": detections,
-            "setup_s": t_setup, "time_s": elapsed, "fps": len(traj) / max(elapsed - t_setup, 1e-9)}
+    return {
+        "path": str(dst),
+        "session": session,
+        "frames": len(traj),
+        "duration_s": float(traj.timestamps[-1]),
+        "poses": config["poses"],
+        "detector": config["detector"],
+        "detections": detections,
+        "setup_s": t_setup,
+        "time_s": elapsed,
+        "fps": len(traj) / max(elapsed - t_setup, 1e-9),
+        "unseen": unseen,
+    }

@@ -56,26 +56,53 @@ class Visibility:
         out: dict = {name + "s": {} for name in KIND_NAMES.values()}
         for e, px in enumerate(self.pixels.tolist()):
             out[KIND_NAMES[int(self.mesh.stuff[e])] + "s"][str(int(self.mesh.ref[e]))] = px
-        out["openings"] = {str(int(i)): self.opening_frames.get(int(i), 0) for i in self.mesh.opening_ids[::2]}
+        out["openings"] = {
+            str(int(i)): self.opening_frames.get(int(i), 0) for i in self.mesh.opening_ids[::2]
+        }
         return out
 
 
-def write_ground_truth(gt: Path, layout: Layout, mesh: SceneMesh, timestamps: np.ndarray, poses: np.ndarray,
-                       visibility: Visibility, session: int, points_per_m2: float, seed: int) -> None:
+def write_ground_truth(
+    gt: Path,
+    layout: Layout,
+    mesh: SceneMesh,
+    timestamps: np.ndarray,
+    poses: np.ndarray,
+    visibility: Visibility,
+    session: int,
+    points_per_m2: float,
+    seed: int,
+) -> None:
     """Write every gt/ file of one session into the folder gt."""
     gt.mkdir(parents=True, exist_ok=True)
     layout.save(gt / "floorplan.json", objects=False)
     layout.save(gt / "layout.json")
     category = {r.id: r.category for r in layout.rooms}
-    rows = [{"instance": o.instance, "label": o.label, "in_label_set": o.in_label_set, "centre": list(o.centre),
-             "size": list(o.size), "yaw": o.yaw, "room": o.room, "room_category": category.get(o.room),
-             "shape": o.shape if o.mesh is None else "mesh", "distractor": o.distractor, "session": session}
-            for o in layout.objects]
+    rows = [
+        {
+            "instance": o.instance,
+            "label": o.label,
+            "in_label_set": o.in_label_set,
+            "centre": list(o.centre),
+            "size": list(o.size),
+            "yaw": o.yaw,
+            "room": o.room,
+            "room_category": category.get(o.room),
+            "shape": o.shape if o.mesh is None else "mesh",
+            "distractor": o.distractor,
+            "session": session,
+        }
+        for o in layout.objects
+    ]
     pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS_SCHEMA), gt / "objects.parquet")
-    places = [{"id": r.id, "category": r.category, "polygon": [list(p) for p in r.polygon]} for r in layout.rooms]
+    places = [
+        {"id": r.id, "category": r.category, "polygon": [list(p) for p in r.polygon]} for r in layout.rooms
+    ]
     (gt / "places.json").write_text(json.dumps({"places": places}, indent=1) + "\n")
-    traj = [{"frame": i, "timestamp": float(t), "T_world_cam": T.reshape(16).tolist()}
-            for i, (t, T) in enumerate(zip(timestamps, poses, strict=True))]
+    traj = [
+        {"frame": i, "timestamp": float(t), "T_world_cam": T.reshape(16).tolist()}
+        for i, (t, T) in enumerate(zip(timestamps, poses, strict=True))
+    ]
     pq.write_table(pa.Table.from_pylist(traj, schema=TRAJECTORY_SCHEMA), gt / "trajectory.parquet")
     (gt / "visibility.json").write_text(json.dumps(visibility.to_json(), indent=1) + "\n")
     points, tri = sample_surface(mesh, points_per_m2, np.random.default_rng(seed))
@@ -86,8 +113,9 @@ def write_ground_truth(gt: Path, layout: Layout, mesh: SceneMesh, timestamps: np
     o3d.t.io.write_point_cloud(str(gt / "instances.ply"), cloud)
 
 
-def sample_surface(mesh: SceneMesh, per_m2: float, rng: np.random.Generator,
-                   min_per_object: int = 200) -> tuple[np.ndarray, np.ndarray]:
+def sample_surface(
+    mesh: SceneMesh, per_m2: float, rng: np.random.Generator, min_per_object: int = 200
+) -> tuple[np.ndarray, np.ndarray]:
     """Uniform points on the mesh (N, 3) and their triangles; every object gets ≥ min_per_object points."""
     V = mesh.vertices.astype(np.float64)
     a, b, c = (V[mesh.triangles[:, i]] for i in range(3))

@@ -31,12 +31,16 @@ def _sqrt_psd(C: np.ndarray) -> np.ndarray:
     return V * np.sqrt(np.clip(w, 0, None))
 
 
-def _camera_covariances(traj: Trajectory, cov_xyyaw: np.ndarray, sigma_z: float, sigma_tilt: float) -> np.ndarray:
+def _camera_covariances(
+    traj: Trajectory, cov_xyyaw: np.ndarray, sigma_z: float, sigma_tilt: float
+) -> np.ndarray:
     """(N, 6, 6) camera covariances from per-frame planar covariances (N, 3, 3)."""
-    return np.array([
-        amcl_to_pose_covariance(x, y, yaw, c, Tbc, sigma_z=sigma_z, sigma_tilt=sigma_tilt)[1]
-        for (x, y, yaw), c, Tbc in zip(traj.base, cov_xyyaw, traj.T_base_cam, strict=True)
-    ])
+    return np.array(
+        [
+            amcl_to_pose_covariance(x, y, yaw, c, Tbc, sigma_z=sigma_z, sigma_tilt=sigma_tilt)[1]
+            for (x, y, yaw), c, Tbc in zip(traj.base, cov_xyyaw, traj.T_base_cam, strict=True)
+        ]
+    )
 
 
 def noisy_poses(traj: Trajectory, config: dict, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -60,11 +64,15 @@ def noisy_poses(traj: Trajectory, config: dict, seed: int) -> tuple[np.ndarray, 
             z[k] = a * z[k - 1] + np.sqrt(1 - a * a) * rng.standard_normal(6)
         xi = np.einsum("nij,nj->ni", np.linalg.cholesky(cov), z)
     else:  # drifting
-        q = np.diag([config["drift_xy_per_sqrt_s"] ** 2 * dt] * 2
-                    + [np.radians(config["drift_yaw_deg_per_sqrt_s"]) ** 2 * dt])
+        q = np.diag(
+            [config["drift_xy_per_sqrt_s"] ** 2 * dt] * 2
+            + [np.radians(config["drift_yaw_deg_per_sqrt_s"]) ** 2 * dt]
+        )
         steps = _camera_covariances(traj, np.broadcast_to(q, (n, 3, 3)), 0.0, 0.0)
         x, y, yaw = traj.base[0]
-        p0 = amcl_to_pose_covariance(x, y, yaw, q, traj.T_base_cam[0], sigma_z=sigma_z, sigma_tilt=sigma_tilt)[1]
+        p0 = amcl_to_pose_covariance(
+            x, y, yaw, q, traj.T_base_cam[0], sigma_z=sigma_z, sigma_tilt=sigma_tilt
+        )[1]
         cov = p0 + np.cumsum(steps, axis=0) - steps[0]
         w = np.einsum("nij,nj->ni", np.array([_sqrt_psd(s) for s in steps]), rng.standard_normal((n, 6)))
         w[0] = np.linalg.cholesky(p0) @ rng.standard_normal(6)

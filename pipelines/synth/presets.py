@@ -1,6 +1,6 @@
 """`semmap synth` configuration: every key with its default and meaning, and the named presets.
 
-docs/synth.md lists the same keys; `semmap synth --set help=1` prints them.
+docs/synth.md holds keys_table() (a test keeps them equal); `semmap synth --set help=1` prints the keys.
 """
 
 from __future__ import annotations
@@ -25,10 +25,16 @@ SPEC: dict[str, Param] = {
     "exterior_thickness": Param([0.2, 0.3], "range of exterior wall thickness (m)"),
     "interior_thickness": Param([0.08, 0.15], "range of interior wall thickness (m)"),
     "door_width": Param([0.85, 1.0], "range of door (open passage) width (m)"),
-    "extra_door_probability": Param(0.3, "chance that two adjacent rooms get a door beyond the spanning tree"),
-    "window_probability": Param(0.6, "chance that an exterior wall gets a window (a hole; depth sees through)"),
+    "extra_door_probability": Param(
+        0.3, "chance that two adjacent rooms get a door beyond the spanning tree"
+    ),
+    "window_probability": Param(
+        0.6, "chance that an exterior wall gets a window (a hole; depth sees through)"
+    ),
     "ood_rate": Param(1.0, "keep rate (0 to 1) of furniture rows outside the COCO label set"),
-    "distractor_fraction": Param(0.1, "objects added per room from other rooms' tables (share of its objects)"),
+    "distractor_fraction": Param(
+        0.1, "objects added per room from other rooms' tables (share of its objects)"
+    ),
     # camera and trajectory
     "width": Param(640, "image width (px); intrinsics are the Kinect's (fx=fy=525 at 640×480) scaled"),
     "height": Param(480, "image height (px)"),
@@ -36,10 +42,17 @@ SPEC: dict[str, Param] = {
     "frames": Param(0, "number of frames spread evenly over the whole trajectory (0: use fps)"),
     "speed": Param(0.35, "robot speed along its path (m/s)"),
     "spin_rate_deg": Param(40.0, "turn rate when rotating in place (deg/s)"),
-    "spin_probability": Param(0.7, "chance of a 360° turn in place at a room's viewpoint (always in the first)"),
+    "spin_probability": Param(
+        0.7, "chance of a 360° turn in place at a room's viewpoint (always in the first)"
+    ),
     "camera_height": Param(1.1, "camera height above the floor (m, 0.8 to 1.5)"),
-    "camera_forward": Param(0.1, "camera offset ahead of the robot's centre (m): the lever arm of yaw errors"),
-    "camera_pitch_deg": Param(-10.0, "camera tilt (deg, negative looks down)"),
+    "camera_forward": Param(
+        0.1, "camera offset ahead of the robot's centre (m): the lever arm of yaw errors"
+    ),
+    "camera_pitch_deg": Param(-5.0, "mean camera tilt (deg, negative looks down)"),
+    "tilt_deg": Param(
+        15.0, "amplitude of the slow tilt sweep about camera_pitch_deg (deg): floor and ceiling in view"
+    ),
     "sweep_deg": Param(35.0, "amplitude of the pan sweeps that look at the walls while driving (deg)"),
     "robot_radius": Param(0.25, "robot radius (m): the path keeps this far from walls and furniture"),
     # sensor
@@ -73,12 +86,42 @@ PRESETS: dict[str, dict] = {
     "home-manhattan": {**_HOME, "rooms_min": 3, "rooms_max": 5, "free_angle_fraction": 0.0},
     "home-free": {**_HOME, "rooms_min": 3, "rooms_max": 5, "free_angle_fraction": 1.0},
     "office8": {
-        "building": "office", "rooms_min": 8, "rooms_max": 8, "corridor": True, "free_angle_fraction": 0.15,
+        "building": "office",
+        "rooms_min": 8,
+        "rooms_max": 8,
+        "corridor": True,
+        "free_angle_fraction": 0.15,
         "room_area_m2": 14.0,
     },
     "tiny": {
-        **_HOME, "rooms_min": 2, "rooms_max": 2, "room_area_m2": 11.0, "free_angle_fraction": 0.33,
-        "width": 160, "height": 120, "fps": 2.0, "spin_probability": 0.0,
+        **_HOME,
+        "rooms_min": 2,
+        "rooms_max": 2,
+        "room_area_m2": 11.0,
+        "free_angle_fraction": 0.33,
+        "width": 160,
+        "height": 120,
+        "fps": 2.0,
+        "spin_probability": 0.0,
     },
 }
 DEFAULT_PRESET = "home3"
+
+
+def _toml(value: object) -> str:
+    """A default as it is written in a TOML file or after --set."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, str):
+        return f'"{value}"'
+    return str(value).replace("'", '"')
+
+
+def keys_table() -> str:
+    """The Markdown table of every key: name, default, choices and meaning (docs/synth.md)."""
+    rows = ["| key | default | meaning |", "|---|---|---|"]
+    for key, p in SPEC.items():
+        choices = f" ({', '.join(map(str, p.choices))})" if p.choices else ""
+        doc = p.doc.replace("|", r"\|")
+        rows.append(f"| `{key}` | `{_toml(p.default)}` | {doc}{choices} |")
+    return "\n".join(rows) + "\n"

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -24,6 +24,7 @@ from pipelines.synth.layout import Layout, Opening, Room, SceneObject, Wall
 _EPS = 1e-6
 _END_MARGIN = 0.3  # openings keep this far from wall ends (m)
 _GRID_RES = 0.02
+_MIN_EDGE = 0.4  # shortest wall a split may create (m)
 
 
 def generate_layout(config: dict, seed: int) -> Layout:
@@ -150,9 +151,22 @@ def _partition(n_rooms: int, config: dict, rng: np.random.Generator) -> tuple[li
         normal = np.array([axis[1], -axis[0]])
         point = cell.mean(axis=0) + normal * rng.uniform(-0.2, 0.2) * float(np.ptp(cell @ normal))
         a, b = _split(cell, point, axis)
-        if len(a) >= 3 and len(b) >= 3 and min(_min_width(a), _min_width(b)) >= min_w:
+        if (
+            len(a) >= 3
+            and len(b) >= 3
+            and min(_min_width(a), _min_width(b)) >= min_w
+            and not _short_edges(np.concatenate(cells), np.concatenate([a, b]))
+        ):
             cells[k : k + 1] = [a, b]
     return cells, corridor
+
+
+def _short_edges(old: np.ndarray, new: np.ndarray) -> bool:
+    """Whether a split's new vertices come within _MIN_EDGE of an existing one (of any cell): that
+    would make a wall stub shorter than the walls' thickness, hidden inside the joint."""
+    d = np.linalg.norm(new[:, None] - old[None], axis=2)
+    fresh = d.min(1) > _EPS
+    return bool(((d[fresh] > _EPS) & (d[fresh] < _MIN_EDGE)).any())
 
 
 def _categories(
@@ -276,6 +290,38 @@ class _Placed:
     obj: SceneObject
     corners: np.ndarray  # (4, 2)
     z: tuple[float, float]
+    support: int | None = None  # instance id of the object it stands on
+
+
+def _box_faces(centre: np.ndarray, size: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (5, 3) on a box: its top centre and its side centres at 60 % height; their normals."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    x, y = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
+    normals = np.array([[0.0, 0.0, 1.0], x, -x, y, -y])
+    reach = np.array([size[2], size[0], size[0], size[1], size[1]]) / 2
+    points = centre + normals * reach[:, None]
+    points[1:, 2] += 0.1 * size[2]
+    return points, normals
+
+
+def _segments_blocked(
+    start: np.ndarray, end: np.ndarray, centres: np.ndarray, sizes: np.ndarray, yaws: np.ndarray
+) -> np.ndarray:
+    """(S, B) bool: segment start→end (S, 3) crosses box b (slab test in its frame, 1 mm inside)."""
+    c, s = np.cos(yaws), np.sin(yaws)
+    rel = start[:, None, :] - centres[None]
+    d = np.broadcast_to((end - start)[:, None, :], rel.shape)
+
+    def local(v: np.ndarray) -> np.ndarray:
+        return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1], v[..., 2]], -1)
+
+    p, q = local(rel), local(d)
+    q = np.where(np.abs(q) < 1e-12, 1e-12, q)
+    half = sizes[None] / 2 - 1e-3
+    t1, t2 = (-half - p) / q, (half - p) / q
+    t_in = np.minimum(t1, t2).max(-1)
+    t_out = np.maximum(t1, t2).min(-1)
+    return (t_in < t_out) & (t_out > 0) & (t_in < 1)
 
 
 def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
@@ -312,13 +358,61 @@ class _Furnisher:
             self.grid.fill(self.mount_blocked.view(np.uint8), zone, 1)
         self.radius = config["robot_radius"]
         self.placed: list[_Placed] = []
+        self._discs: list[tuple[float, ...]] = []  # per placed object: x, y, radius, z0, z1
+        self._eyes_cache: tuple = (None,)
         self._room_masks: dict[int, np.ndarray] = {}
 
     def furnish(self) -> tuple[SceneObject, ...]:
+        """Every room's objects, without those hidden from everywhere the robot can go (renumbered)."""
         for room in self.layout.rooms:
             for label, distractor in self._wishlist(room.category):
                 self._place(room, label, distractor)
-        return tuple(p.obj for p in self.placed)
+        # a later object can hide an earlier one or wall off the only spots it was seen from
+        hidden = self._hidden(self.placed, range(len(self.placed)))
+        dropped = {p.obj.instance for p, h in zip(self.placed, hidden, strict=True) if h}
+        kept = [p for p in self.placed if p.obj.instance not in dropped and p.support not in dropped]
+        return tuple(replace(p.obj, instance=i + 1) for i, p in enumerate(kept))
+
+    def _eyes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(E, 3) camera positions every 30 cm where the robot can go (connected to the doors) and their
+        grid rows and columns; cached until the walkable floor changes."""
+        if self._eyes_cache[0] is self.walkable:
+            return self._eyes_cache[1:]
+        ok = self.grid.clearance(self.walkable) > self.radius
+        _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=8)
+        doors = [
+            np.round(self.grid.to_px(_opening_centre(w, o))).astype(int) for w, o in self.layout.openings
+        ]
+        ids = {int(labels[r, c]) for c, r in doors if 0 <= r < ok.shape[0] and 0 <= c < ok.shape[1]} - {0}
+        reach = np.isin(labels, list(ids)) if ids else ok
+        step = round(0.3 / _GRID_RES)
+        rr, cc = np.nonzero((reach & ok)[::step, ::step])
+        xy = self.grid.to_world(rr * step, cc * step)
+        eyes = np.column_stack([xy, np.full(len(xy), self.config["camera_height"])])
+        self._eyes_cache = (self.walkable, eyes, rr * step, cc * step)
+        return self._eyes_cache[1:]
+
+    def _hidden(self, placed: list[_Placed], which: range | list[int]) -> np.ndarray:
+        """Per object in `which`: no face point is in sight of any eye in its (convex) room past the other
+        objects' boxes."""
+        eyes, rows, cols = self._eyes()
+        rooms = {r.id: r for r in self.layout.rooms}
+        centres = np.array([p.obj.centre for p in placed])
+        sizes = np.array([p.obj.size for p in placed])
+        yaws = np.array([p.obj.yaw for p in placed])
+        hidden = np.ones(len(which), bool)
+        for j, k in enumerate(which):
+            points, normals = _box_faces(centres[k], sizes[k], yaws[k])
+            inside = self._room_mask(rooms[placed[k].obj.room])[rows, cols]
+            near = eyes[
+                inside & (np.linalg.norm(eyes[:, :2] - centres[k, :2], axis=1) < self.config["depth_max_m"])
+            ]
+            e, f = np.nonzero(((near[:, None, :] - points[None]) * normals[None]).sum(-1) > 0)
+            if len(e):
+                blocked = _segments_blocked(near[e], points[f], centres, sizes, yaws)
+                blocked[:, k] = False
+                hidden[j] = bool(blocked.any(1).all())
+        return hidden
 
     def _wishlist(self, category: str) -> list[tuple[str, bool]]:
         """Classes for one room: the table's rows (OOD rows kept with `ood_rate`) plus distractors."""
@@ -353,7 +447,8 @@ class _Furnisher:
             else:
                 pose = self._free(room, size)
             if pose is not None and self._fits(room, pose[0], size, pose[1], placement):
-                centre, yaw = pose
+                centre, yaw, *support = pose
+                self._discs.append((*centre[:2], float(np.hypot(*size[:2])) / 2, *self._z(centre, size)))
                 obj = SceneObject(
                     instance=len(self.placed) + 1,
                     label=label,
@@ -369,10 +464,15 @@ class _Furnisher:
                     _Placed(
                         obj,
                         box_corners(centre, size, yaw),
-                        (centre[2] - size[2] / 2, centre[2] + size[2] / 2),
+                        self._z(centre, size),
+                        support[0] if support else None,
                     )
                 )
                 return
+
+    @staticmethod
+    def _z(centre: np.ndarray, size: np.ndarray) -> tuple[float, float]:
+        return float(centre[2] - size[2] / 2), float(centre[2] + size[2] / 2)
 
     def _free(self, room: Room, size: np.ndarray) -> tuple[np.ndarray, float]:
         poly = np.asarray(room.polygon)
@@ -404,7 +504,7 @@ class _Furnisher:
         xy = foot + n * (half_t + size[1] / 2 + 0.01)
         return np.array([*xy, cls.z + size[2] / 2]), float(np.arctan2(u[1], u[0]))
 
-    def _on(self, room: Room, size: np.ndarray) -> tuple[np.ndarray, float] | None:
+    def _on(self, room: Room, size: np.ndarray) -> tuple[np.ndarray, float, int] | None:
         supports = [p for p in self.placed if p.obj.room == room.id and CLASSES[p.obj.label].support]
         if not supports:
             return None
@@ -413,9 +513,12 @@ class _Furnisher:
         if (free <= 0).any():
             return None
         local = self.rng.uniform(-free / 2, free / 2)
+        # tall items towards the back (−y, the wall side of wall-placed supports), low ones at the front,
+        # so that small objects are not hidden behind bigger ones on the same support
+        local[1] = abs(local[1]) * (-1 if size[2] > 0.2 else 1)
         xy = np.asarray(sup.centre[:2]) + _rot(local, sup.yaw)
         top = sup.centre[2] + sup.size[2] / 2
-        return np.array([*xy, top + size[2] / 2]), sup.yaw + float(self.rng.uniform(-0.3, 0.3))
+        return np.array([*xy, top + size[2] / 2]), sup.yaw + float(self.rng.uniform(-0.3, 0.3)), sup.instance
 
     def _beside(self, room: Room, size: np.ndarray) -> tuple[np.ndarray, float] | None:
         tables = [p.obj for p in self.placed if p.obj.room == room.id and p.obj.shape == "table"]
@@ -434,12 +537,23 @@ class _Furnisher:
     def _fits(self, room: Room, centre: np.ndarray, size: np.ndarray, yaw: float, placement: str) -> bool:
         """No collision with placed objects or walls, off door zones, and the room stays walkable."""
         corners = box_corners(centre, size, yaw)
-        z0, z1 = centre[2] - size[2] / 2, centre[2] + size[2] / 2
-        for p in self.placed:
-            if p.z[0] < z1 - 1e-6 and z0 < p.z[1] - 1e-6 and _overlap(corners, p.corners):
+        z0, z1 = self._z(centre, size)
+        if self.placed:  # separating-axis tests only where bounding circles and heights overlap
+            disc = np.array(self._discs)
+            near = (
+                (np.hypot(*(disc[:, :2] - centre[:2]).T) < disc[:, 2] + np.hypot(*size[:2]) / 2)
+                & (disc[:, 3] < z1 - 1e-6)
+                & (z0 < disc[:, 4] - 1e-6)
+            )
+            if any(_overlap(corners, self.placed[i].corners) for i in np.flatnonzero(near)):
                 return False
-        if placement == "on":
-            return True
+        if placement == "on":  # not right behind a taller object on the same support
+            candidate = _Placed(
+                replace(self.placed[0].obj, centre=tuple(centre), size=tuple(size), yaw=yaw),
+                corners,
+                (z0, z1),
+            )
+            return not self._hidden([*self.placed, candidate], [len(self.placed)])[0]
         mask = self.grid.polygon_mask(box_corners(centre, size - 2 * _GRID_RES, yaw))
         blocked = self.mount_blocked if placement == "mount" else self.floor_blocked
         if (mask & (blocked | ~self._room_mask(room))).any():

@@ -40,13 +40,10 @@ class SceneMesh:
     albedo: np.ndarray  # (E, 3) float32 in [0, 1]
     tri_u: np.ndarray  # (T, 3) float32: texture u axis in texels per metre
     tri_v: np.ndarray  # (T, 3) float32
-    tri_offset: np.ndarray  # (T, 2) float32: texel offset of the element's texture
+    tri_offset: np.ndarray  # (T, 2) float32: texel coordinates (u, v) = (p·tri_u, p·tri_v) + tri_offset
     opening_vertices: np.ndarray  # (V', 3) float32: one quad per opening, across its hole
     opening_triangles: np.ndarray  # (T', 3) uint32
     opening_ids: np.ndarray  # (T',) int32
-
-    def element_of(self, stuff: int, ref: int) -> int:
-        return int(np.flatnonzero((self.stuff == stuff) & (self.ref == ref))[0])
 
 
 def boxes(centres: np.ndarray, sizes: np.ndarray, yaws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,7 +143,10 @@ def _object_parts(obj: SceneObject) -> tuple[np.ndarray, np.ndarray]:
         board = 0.025
         parts = [([x, 0, 0], [board, sy, sz]) for x in (-sx / 2 + board / 2, sx / 2 - board / 2)]
         parts += [([0, -sy / 2 + 0.005, 0], [sx, 0.01, sz])]
-        parts += [([0, 0, z], [sx - 2 * board, sy, board]) for z in np.linspace(-sz / 2 + board / 2, sz / 2 - board / 2, 5)]
+        parts += [
+            ([0, 0, z], [sx - 2 * board, sy, board])
+            for z in np.linspace(-sz / 2 + board / 2, sz / 2 - board / 2, 5)
+        ]
     else:
         parts = [([0, 0, 0], [sx, sy, sz])]
     centres, sizes = (np.array([p[i] for p in parts], float) for i in (0, 1))
@@ -164,8 +164,16 @@ class _Builder:
         self.elements: list[tuple[int, int, int, np.ndarray, float]] = []  # stuff, instance, ref, albedo, yaw
         self.n_verts = 0
 
-    def add(self, verts: np.ndarray, tris: np.ndarray, stuff: int, instance: int, ref: int,
-            albedo: np.ndarray, yaw: float) -> None:
+    def add(
+        self,
+        verts: np.ndarray,
+        tris: np.ndarray,
+        stuff: int,
+        instance: int,
+        ref: int,
+        albedo: np.ndarray,
+        yaw: float,
+    ) -> None:
         self.verts.append(verts)
         self.tris.append(tris + self.n_verts)
         self.tri_elem.append(np.full(len(tris), len(self.elements), np.int32))
@@ -177,20 +185,40 @@ class _Builder:
         T = np.concatenate(self.tris)
         tri_elem = np.concatenate(self.tri_elem)
         stuff, inst, ref, albedo, yaw = (np.array([e[i] for e in self.elements]) for i in range(5))
-        n = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
-        n /= np.linalg.norm(n, axis=1, keepdims=True) + 1e-12
+        n = triangle_normals(V, T)
         ty = yaw[tri_elem]
         flat = np.abs(n[:, 2]) > 0.7
         horiz = np.cross([0.0, 0.0, 1.0], n)
         horiz /= np.linalg.norm(horiz, axis=1, keepdims=True) + 1e-12
-        u = np.where(flat[:, None], np.stack([np.cos(ty), np.sin(ty), 0 * ty], 1), horiz)
-        v = np.where(flat[:, None], np.stack([-np.sin(ty), np.cos(ty), 0 * ty], 1), [0.0, 0.0, 1.0])
-        offsets = self.rng.uniform(0, 1e4, (len(self.elements), 2))
+        u = np.where(flat[:, None], np.stack([np.cos(ty), np.sin(ty), 0 * ty], 1), horiz) / TEXEL_M
+        v = np.where(flat[:, None], np.stack([-np.sin(ty), np.cos(ty), 0 * ty], 1), [0.0, 0.0, 1.0]) / TEXEL_M
+        # texel coordinates p·u + offset equal a random offset at the element's centroid, so they stay
+        # far below 2¹⁵ (the fixed-point range of OpenCV's remap) at any world coordinates
+        count = np.bincount(tri_elem, minlength=len(self.elements))[:, None]
+        centroid = np.stack([np.bincount(tri_elem, V[T[:, 0], i], len(self.elements)) for i in range(3)], 1)
+        centroid = (centroid / np.maximum(count, 1))[tri_elem]
+        offsets = self.rng.uniform(0, 4096, (len(self.elements), 2))[tri_elem]
+        offsets -= np.stack([(centroid * u).sum(1), (centroid * v).sum(1)], 1)
         return SceneMesh(
-            V.astype(np.float32), T.astype(np.uint32), tri_elem, stuff.astype(np.uint8), inst.astype(np.int32),
-            ref.astype(np.int32), albedo.astype(np.float32), (u / TEXEL_M).astype(np.float32),
-            (v / TEXEL_M).astype(np.float32), offsets[tri_elem].astype(np.float32), *openings,
+            V.astype(np.float32),
+            T.astype(np.uint32),
+            tri_elem,
+            stuff.astype(np.uint8),
+            inst.astype(np.int32),
+            ref.astype(np.int32),
+            albedo.astype(np.float32),
+            u.astype(np.float32),
+            v.astype(np.float32),
+            offsets.astype(np.float32),
+            *openings,
         )
+
+
+def triangle_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(T, 3) unit normals (float64) of triangles, oriented by their winding."""
+    V = np.asarray(vertices, np.float64)
+    n = np.cross(V[triangles[:, 1]] - V[triangles[:, 0]], V[triangles[:, 2]] - V[triangles[:, 0]])
+    return n / (np.linalg.norm(n, axis=1, keepdims=True) + 1e-12)
 
 
 def build_scene(layout: Layout, seed: int = 0) -> SceneMesh:
@@ -203,15 +231,18 @@ def build_scene(layout: Layout, seed: int = 0) -> SceneMesh:
         u = (np.asarray(w.end) - a) / w.length
         along = (pieces[:, 0] + pieces[:, 1]) / 2
         centres = np.column_stack([a + along[:, None] * u, (pieces[:, 2] + pieces[:, 3]) / 2])
-        sizes = np.column_stack([pieces[:, 1] - pieces[:, 0], np.full(len(pieces), w.thickness),
-                                 pieces[:, 3] - pieces[:, 2]])
+        sizes = np.column_stack(
+            [pieces[:, 1] - pieces[:, 0], np.full(len(pieces), w.thickness), pieces[:, 3] - pieces[:, 2]]
+        )
         verts, tris = boxes(centres, sizes, np.full(len(pieces), w.azimuth))
         b.add(verts, tris, STUFF_WALL, 0, w.id, b.rng.uniform(0.55, 0.9, 3), w.azimuth)
     for r in layout.rooms:
         poly = np.asarray(r.polygon, float)
         tri = triangulate_polygon(poly)
-        for z, stuff, albedo in ((0.0, STUFF_FLOOR, b.rng.uniform([0.35, 0.25, 0.15], [0.7, 0.55, 0.4])),
-                                 (r.height, STUFF_CEILING, b.rng.uniform(0.75, 0.95, 3))):
+        for z, stuff, albedo in (
+            (0.0, STUFF_FLOOR, b.rng.uniform([0.35, 0.25, 0.15], [0.7, 0.55, 0.4])),
+            (r.height, STUFF_CEILING, b.rng.uniform(0.75, 0.95, 3)),
+        ):
             b.add(np.column_stack([poly, np.full(len(poly), z)]), tri, stuff, 0, r.id, albedo, 0.0)
     for obj in layout.objects:
         verts, tris = _object_geometry(layout, obj)
@@ -248,5 +279,8 @@ def _opening_quads(layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ids += [op.id, op.id]
     if not verts:
         return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32), np.zeros(0, np.int32)
-    return (np.concatenate(verts).astype(np.float32), np.concatenate(tris).astype(np.uint32),
-            np.array(ids, np.int32))
+    return (
+        np.concatenate(verts).astype(np.float32),
+        np.concatenate(tris).astype(np.uint32),
+        np.array(ids, np.int32),
+    )

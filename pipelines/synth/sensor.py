@@ -16,7 +16,9 @@ _FOCAL_BASELINE = 525.0 * 0.075  # px · m
 _EDGE_RELATIVE = 0.05  # a jump of 5 % of the depth inside a 3×3 window is an edge
 
 
-def sensor_depth(depth: np.ndarray, cos_incidence: np.ndarray, config: dict, rng: np.random.Generator) -> np.ndarray:
+def sensor_depth(
+    depth: np.ndarray, cos_incidence: np.ndarray, config: dict, rng: np.random.Generator
+) -> np.ndarray:
     """float32 sensor depth (m, 0 invalid) from exact z-depth; exact within range when depth_noise is off."""
     z = depth.astype(np.float32)
     valid = (z >= config["depth_min_m"]) & (z <= config["depth_max_m"])

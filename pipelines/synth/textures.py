@@ -2,7 +2,8 @@
 
 The noise is white noise shaped in the Fourier domain (amplitude ∝ f^-0.6, flatter than pink noise so
 fine detail keeps its contrast, between 4 texels and the texture size), so it is periodic (tiles
-seamlessly), rich at every scale (thousands of SIFT/ORB/AKAZE keypoints per frame) and its mip levels are the same spectrum truncated, not blurred copies. The
+seamlessly), rich at every scale (thousands of SIFT/ORB/AKAZE keypoints per frame), and its mip
+levels are the same spectrum truncated, not blurred copies. The
 renderer samples it at texture coordinates computed from the 3D hit point, so the pattern is fixed
 to the surface and repeatable across views; the level follows the pixel's footprint (no aliasing).
 """
@@ -38,26 +39,35 @@ class NoiseTexture:
             self.levels.append((0.5 + 0.5 * np.tanh(img * scale * 2.0)).astype(np.float32))
 
     def sample(self, u: np.ndarray, v: np.ndarray, footprint: np.ndarray) -> np.ndarray:
-        """Texture values in [0, 1] at texel coordinates (u, v); footprint = texels per image pixel."""
-        lod = np.clip(np.log2(np.maximum(footprint, 1.0)), 0, len(self.levels) - 1).astype(np.float32)
-        k0 = np.floor(lod).astype(np.int32)
+        """Texture values in [0, 1] at texel coordinates (u, v), |u|, |v| < 2¹⁵; footprint = texels per pixel.
+
+        Pixels whose footprint is at most a texel read the finest level (at 640×480 nearly all of
+        them); the others are trilinear: their level of detail's two nearest levels, blended.
+        """
+        out = _remap(self.levels[0], u, v)
+        coarse = np.flatnonzero(footprint > 1)
+        if not coarse.size:
+            return out
+        u, v = u[coarse], v[coarse]
+        lod = np.minimum(np.log2(footprint[coarse]), np.float32(len(self.levels) - 1))
+        k0 = lod.astype(np.int32)  # floor: lod > 0
         frac = lod - k0
-        out = np.zeros(len(u), np.float32)
+        value = np.zeros(len(coarse), np.float32)
         for k, level in enumerate(self.levels):
-            w = np.where(k0 == k, 1.0 - frac, 0.0) + np.where(k0 == k - 1, frac, 0.0)
+            w = np.where(k0 == k, 1 - frac, 0) + np.where(k0 == k - 1, frac, 0)
             sel = np.flatnonzero(w > 0)
             if sel.size:
                 s = np.float32(0.5**k)
-                out[sel] += w[sel] * _remap(level, u[sel] * s, v[sel] * s)
+                value[sel] += w[sel] * _remap(level, u[sel] * s, v[sel] * s)
+        out[coarse] = value
         return out
 
 
 def _remap(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Bilinear, wrapping lookup of (N,) coordinates, in rows of _CHUNK values."""
     n = len(u)
-    pad = (-n) % _CHUNK
-    mu = np.pad(u.astype(np.float32), (0, pad)).reshape(-1, _CHUNK)
-    mv = np.pad(v.astype(np.float32), (0, pad)).reshape(-1, _CHUNK)
-    size = np.float32(image.shape[0])
-    mu, mv = np.mod(mu, size), np.mod(mv, size)
+    rows = -(-n // _CHUNK)
+    maps = np.zeros((2, rows * _CHUNK), np.float32)
+    maps[0, :n], maps[1, :n] = u, v
+    mu, mv = maps.reshape(2, rows, _CHUNK)
     return cv2.remap(image, mu, mv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP).reshape(-1)[:n]

@@ -5,11 +5,14 @@ over the doors, and the path goes through the centre of each door it crosses: sh
 free-space grid (cost rising near obstacles) join the waypoints, a smoothing spline through them is
 driven at constant speed, and at some viewpoints the robot turns 360° in place. The base heads
 along the path; the camera, `camera_height` above the floor and `camera_forward` ahead of the base
-centre, pans in slow sweeps (to see the walls it drives along) and tilts ±10° (floor to ceiling).
+centre, pans in slow sweeps (to see the walls it drives along) and tilts `camera_pitch_deg` ±
+`tilt_deg` (floor to ceiling). *Looks* (planned by coverage.py) stop the robot at a point of the path,
+turn the pan-tilt unit to a target, hold it for 1.5 frame intervals and turn back.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import cv2
@@ -19,7 +22,6 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from pipelines.core.se3 import make_T, so3_exp
 from pipelines.errors import BadInputError
 from pipelines.synth.grid import Grid
 from pipelines.synth.layout import Layout
@@ -41,23 +43,54 @@ class Trajectory:
         return len(self.timestamps)
 
 
+@dataclass
+class Route:
+    """The planned path before timing: dense 2 cm samples (M, 2), where the spins are (arc length, m),
+    and the free-space grid it was planned on (`ok`: where the robot's centre may be)."""
+
+    dense: np.ndarray
+    spin_s: np.ndarray
+    grid: Grid
+    ok: np.ndarray
+
+
+@dataclass(frozen=True)
+class Look:
+    """Stop where the path passes nearest `anchor` (x, y) and aim the camera at `target` (x, y, z)."""
+
+    anchor: tuple[float, float]
+    target: tuple[float, float, float]
+
+
 def plan_trajectory(layout: Layout, config: dict, seed: int) -> Trajectory:
-    """The ground-truth camera trajectory of a layout (see the module docstring)."""
-    rng = np.random.default_rng(seed)
+    """The ground-truth camera trajectory of a layout without coverage looks (see the module docstring)."""
+    return drive(plan_route(layout, config, seed), (), config, seed)
+
+
+def plan_route(
+    layout: Layout, config: dict, seed: int, extra: dict[int, list[np.ndarray]] | None = None
+) -> Route:
+    """The path through every room's viewpoints (plus `extra` ones: room id → points) and the spins."""
     grid = Grid.around(layout, _RES)
     clearance = grid.clearance(grid.free_space(layout, max_object_bottom=config["camera_height"]))
     ok = clearance > config["robot_radius"]
     rooms = _viewpoints(layout, grid, ok, clearance)
     if not rooms:
-        raise BadInputError(None, f"layout {layout.name!r}: no room has space for a robot of radius "
-                                  f"{config['robot_radius']} m")
-    waypoints, spins = _tour(layout, grid, ok, rooms, config, rng)
+        raise BadInputError(
+            None,
+            f"layout {layout.name!r}: no room has space for a robot of radius {config['robot_radius']} m",
+        )
+    for room, points in (extra or {}).items():
+        rooms.setdefault(room, []).extend(points)
+    waypoints, spins = _tour(layout, grid, rooms, config, np.random.default_rng([seed, 1]))
     path = _route(grid, ok, clearance, waypoints)
     dense, spin_s = _smooth(path, grid, clearance, config["robot_radius"], [waypoints[i] for i in spins])
-    return _drive(dense, spin_s, config, rng)
+    return Route(dense, spin_s, grid, ok)
 
 
-def _viewpoints(layout: Layout, grid: Grid, ok: np.ndarray, clearance: np.ndarray) -> dict[int, list[np.ndarray]]:
+def _viewpoints(
+    layout: Layout, grid: Grid, ok: np.ndarray, clearance: np.ndarray
+) -> dict[int, list[np.ndarray]]:
     """Room id → its viewpoints: the most open free spot, plus a far second one in large rooms."""
     out = {}
     for room in layout.rooms:
@@ -79,7 +112,8 @@ def _viewpoints(layout: Layout, grid: Grid, ok: np.ndarray, clearance: np.ndarra
     return out
 
 
-def _room_at(layout: Layout, grid: Grid, p: np.ndarray) -> int | None:
+def room_at(layout: Layout, grid: Grid, p: np.ndarray) -> int | None:
+    """The id of the room whose floor holds the point (x, y), or None."""
     col, row = np.round(grid.to_px(p)).astype(int)
     for room in layout.rooms:
         if grid.polygon_mask(np.asarray(room.polygon))[row, col]:
@@ -87,8 +121,13 @@ def _room_at(layout: Layout, grid: Grid, p: np.ndarray) -> int | None:
     return None
 
 
-def _tour(layout: Layout, grid: Grid, ok: np.ndarray, rooms: dict[int, list[np.ndarray]], config: dict,
-          rng: np.random.Generator) -> tuple[list[np.ndarray], list[int]]:
+def _tour(
+    layout: Layout,
+    grid: Grid,
+    rooms: dict[int, list[np.ndarray]],
+    config: dict,
+    rng: np.random.Generator,
+) -> tuple[list[np.ndarray], list[int]]:
     """Waypoints (viewpoints in depth-first room order, door centres between) and which ones spin."""
     doors: dict[tuple[int, int], np.ndarray] = {}
     for wall, op in layout.openings:
@@ -98,7 +137,7 @@ def _tour(layout: Layout, grid: Grid, ok: np.ndarray, rooms: dict[int, list[np.n
         u = (b - a) / wall.length
         centre = a + u * (op.along[0] + op.along[1]) / 2
         n = np.array([-u[1], u[0]]) * (wall.thickness / 2 + 0.2)
-        ra, rb = _room_at(layout, grid, centre + n), _room_at(layout, grid, centre - n)
+        ra, rb = room_at(layout, grid, centre + n), room_at(layout, grid, centre - n)
         if ra is not None and rb is not None and ra != rb:
             doors.setdefault((ra, rb), centre)
             doors.setdefault((rb, ra), centre)
@@ -141,7 +180,9 @@ def _route(grid: Grid, ok: np.ndarray, clearance: np.ndarray, waypoints: list[np
         cols.append(dst[m])
         vals.append(np.hypot(dr, dc) * csrc[m])
     n = int(ok.sum())
-    graph = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    graph = coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tocsr()
     rr, cc = np.nonzero(ok)
 
     def node(p: np.ndarray) -> int:
@@ -150,7 +191,7 @@ def _route(grid: Grid, ok: np.ndarray, clearance: np.ndarray, waypoints: list[np
 
     nodes = [node(p) for p in waypoints]
     pieces = [grid.to_world(rr[nodes[:1]], cc[nodes[:1]])]
-    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+    for a, b in itertools.pairwise(nodes):
         _, pred = dijkstra(graph, directed=False, indices=a, return_predecessors=True)
         chain = [b]
         while chain[-1] != a and pred[chain[-1]] >= 0:
@@ -160,13 +201,14 @@ def _route(grid: Grid, ok: np.ndarray, clearance: np.ndarray, waypoints: list[np
     return np.concatenate(pieces)
 
 
-def _smooth(path: np.ndarray, grid: Grid, clearance: np.ndarray, radius: float,
-            spin_points: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _smooth(
+    path: np.ndarray, grid: Grid, clearance: np.ndarray, radius: float, spin_points: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
     """A dense (2 cm) smooth path keeping ≥ 0.8 robot radii of clearance, and the arc length of each spin."""
     keep = np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9])
     path = path[keep]
     if len(path) < 4:
-        path = np.vstack([path, path[-1:] + [[0.3, 0.0]], path[-1:] + [[0.3, 0.3]], path[-1:] + [[0.0, 0.3]]])
+        path = np.vstack([path, path[-1] + np.array([[0.3, 0.0], [0.3, 0.3], [0.0, 0.3]])])
     simple = cv2.approxPolyDP(path.astype(np.float32).reshape(-1, 1, 2), 0.05, False).reshape(-1, 2)
     seg = np.linalg.norm(np.diff(simple, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -185,39 +227,94 @@ def _smooth(path: np.ndarray, grid: Grid, clearance: np.ndarray, radius: float,
     return dense, spin_s
 
 
-def _drive(dense: np.ndarray, spin_s: np.ndarray, config: dict, rng: np.random.Generator) -> Trajectory:
-    """Time-sample the drive: constant speed, smooth-stepped 360° spins, pan sweeps and tilt."""
-    speed = config["speed"]
-    spin_time = 360.0 / config["spin_rate_deg"]
-    move_end = len(dense) * 0.02 / speed
-    total = move_end + spin_time * len(spin_s)
-    n = config["frames"] or max(int(total * config["fps"]), 2)
-    t = np.linspace(0.0, total, n)
-    # time → arc length and spin angle; spin k starts when the robot reaches spin_s[k]
-    starts = np.sort(spin_s) / speed + spin_time * np.arange(len(spin_s))
-    s = np.empty(n)
-    spin = np.zeros(n)
-    for k, t0 in enumerate(starts):
-        done = t >= t0 + spin_time
-        during = (t >= t0) & ~done
-        x = (t[during] - t0) / spin_time
-        spin[during] += 2 * np.pi * x * x * (3 - 2 * x)
-        spin[done] += 2 * np.pi
-    paused = np.array([np.clip(ti - starts, 0, spin_time).sum() for ti in t])
-    s = np.clip((t - paused) * speed, 0, (len(dense) - 1) * 0.02)
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _rot_z(a: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations about z."""
+    c, s = np.cos(a), np.sin(a)
+    R = np.zeros((len(a), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+def _rot_y(a: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations about y."""
+    c, s = np.cos(a), np.sin(a)
+    R = np.zeros((len(a), 3, 3))
+    R[:, 0, 0], R[:, 0, 2], R[:, 2, 0], R[:, 2, 2], R[:, 1, 1] = c, s, -s, c, 1.0
+    return R
+
+
+def aim_offsets(camera_rays: np.ndarray) -> tuple[float, float]:
+    """(pan, tilt) offsets (rad) that put a target on the pixel of camera ray (x, y, 1) instead of the
+    optical axis: the axis turns left by atan x and up by atan y."""
+    return float(np.arctan(camera_rays[0])), float(np.arctan(camera_rays[1]))
+
+
+def drive(
+    route: Route,
+    looks: tuple[Look, ...] | list[Look],
+    config: dict,
+    seed: int,
+    aim: tuple[float, float] = (0.0, 0.0),
+) -> Trajectory:
+    """Time-sample the drive: constant speed, smooth-stepped 360° spins, looks, pan sweeps and tilt.
+
+    Spins and looks are stops: the clock runs on while the base stands still. A look turns the pan-tilt
+    unit (at spin_rate_deg) to its target, offset by `aim` (see aim_offsets), holds it for 1.5 frame
+    intervals (at least one frame is taken there when frames = 0) and turns back.
+    """
+    dense, rng = route.dense, np.random.default_rng([seed, 2])
+    speed, rate = config["speed"], np.radians(config["spin_rate_deg"])
     tangent = np.gradient(dense, axis=0)
     heading = gaussian_filter1d(np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0])), 15, mode="nearest")
+    look_i = np.array([np.argmin(np.linalg.norm(dense - lk.anchor, axis=1)) for lk in looks], int)
+    # each stop: (arc length, duration, spin?, pan, tilt); a spin turns the base by 2π
+    stops = [(s, 2 * np.pi / rate, True, 0.0, 0.0) for s in route.spin_s]
+    hold = 1.5 / config["fps"]
+    forward = config["camera_forward"]
+    for lk, i in zip(looks, look_i, strict=True):
+        base = dense[i]
+        d = np.asarray(lk.target[:2]) - base
+        camera = base + forward * d / max(float(np.linalg.norm(d)), 1e-9)
+        rel = np.asarray(lk.target) - [*camera, config["camera_height"]]
+        pan = np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - heading[i]))) + aim[0]
+        tilt = np.arctan2(rel[2], np.hypot(rel[0], rel[1])) + aim[1]
+        turn = max(abs(pan), abs(tilt - np.radians(config["camera_pitch_deg"]))) / rate + 0.5
+        stops.append((i * 0.02, 2 * turn + hold, False, pan, tilt))
+    stops.sort(key=lambda st: st[0])
+    duration = np.array([st[1] for st in stops])
+    starts = np.array([st[0] for st in stops]) / speed + np.concatenate([[0.0], np.cumsum(duration)[:-1]])
+    total = len(dense) * 0.02 / speed + duration.sum()
+    n = config["frames"] or max(int(total * config["fps"]), 2)
+    t = np.linspace(0.0, total, n)
+    into = np.clip(t[:, None] - starts[None, :], 0, duration[None, :])  # (n, stops) time spent in each stop
+    s = np.clip((t - into.sum(1)) * speed, 0, (len(dense) - 1) * 0.02)
     i = np.clip(s / 0.02, 0, len(dense) - 1)
     xy = np.array([np.interp(i, np.arange(len(dense)), dense[:, j]) for j in range(2)]).T
-    yaw = np.interp(i, np.arange(len(dense)), heading) + spin
+    yaw = np.interp(i, np.arange(len(dense)), heading)
     phase = rng.uniform(0, 2 * np.pi, 3)
     envelope = np.clip(np.sin(2 * np.pi * t / 23.0 + phase[0]), 0, 1) ** 2
     pan = np.radians(config["sweep_deg"]) * np.sin(2 * np.pi * t / 7.0 + phase[1]) * envelope
-    tilt = np.radians(config["camera_pitch_deg"] + 10.0 * np.sin(2 * np.pi * t / 11.0 + phase[2]))
-    T_base_cam = np.array([
-        make_T(so3_exp([0, 0, p]) @ so3_exp([0, -q, 0]) @ _R_OPTICAL,
-               [config["camera_forward"], 0.0, config["camera_height"]])
-        for p, q in zip(pan, tilt, strict=True)
-    ])
-    T_world_base = np.array([make_T(so3_exp([0, 0, a]), [x, y, 0.0]) for (x, y), a in zip(xy, yaw, strict=True)])
+    tilt = np.radians(
+        config["camera_pitch_deg"] + config["tilt_deg"] * np.sin(2 * np.pi * t / 11.0 + phase[2])
+    )
+    for k, (_, dur, spin, look_pan, look_tilt) in enumerate(stops):
+        if spin:
+            yaw += 2 * np.pi * _smoothstep(into[:, k] / dur)
+            continue
+        turn = (dur - hold) / 2
+        w = _smoothstep(into[:, k] / turn) - _smoothstep((into[:, k] - turn - hold) / turn)
+        pan = (1 - w) * pan + w * look_pan
+        tilt = (1 - w) * tilt + w * look_tilt
+    R_base_cam = _rot_z(pan) @ _rot_y(-tilt) @ _R_OPTICAL
+    T_base_cam = np.tile(np.eye(4), (n, 1, 1))
+    T_base_cam[:, :3, :3] = R_base_cam
+    T_base_cam[:, :3, 3] = [forward, 0.0, config["camera_height"]]
+    T_world_base = np.tile(np.eye(4), (n, 1, 1))
+    T_world_base[:, :3, :3] = _rot_z(yaw)
+    T_world_base[:, :2, 3] = xy
     return Trajectory(t, np.column_stack([xy, yaw]), T_base_cam, T_world_base @ T_base_cam)

@@ -54,21 +54,22 @@ def _pose(scan: Path, T: np.ndarray) -> Path:
     return edit_rows(set_row(BAD, T_world_cam=np.asarray(T, float).reshape(16).tolist()))(scan)
 
 
-def _detections(scan: Path, probs_len: int) -> Path:
+def _detections(scan: Path, **column: object) -> Path:
+    """A detections.parquet of 3 rows, valid for the factory's 2 labels unless `column` overrides one."""
     path = scan / DETECTIONS_PARQUET
-    rows = [
-        {
-            "frame": f,
-            "det": 0,
-            "label": "chair",
-            "score": 0.9,
-            "probs": [0.5] * probs_len,
-            "box": [1, 2, 3, 4],
-        }
-        for f in range(3)
-    ]
-    pq.write_table(pa.Table.from_pylist(rows), path)
+    row = {"frame": 0, "det": 0, "label": "chair", "score": 0.9, "probs": [0.6, 0.4], "box": [1, 2, 3, 4]}
+    pq.write_table(pa.Table.from_pylist([{**row, "frame": f, **column} for f in range(3)]), path)
     return path
+
+
+def _dangling_rgb(scan: Path) -> Path:
+    """Row BAD's rgb a symlink (as `import --link` makes) to a file that has gone."""
+    rgb = frame_file(scan, "rgb", BAD)
+    gone = scan.parent / "moved.png"
+    rgb.rename(gone)
+    rgb.symlink_to(gone)
+    gone.unlink()
+    return rgb
 
 
 def _stretched_rotation() -> np.ndarray:
@@ -129,6 +130,7 @@ CASES = [
     Case("duplicate_frame_ids", edit_rows(_same_as_previous("frame")), "duplicate frame ids"),
     Case("truncated_png_rgb", lambda s: truncate(frame_file(s, "rgb", BAD)), "unreadable or truncated image"),
     Case("truncated_jpg_rgb", _jpeg_rgb, "unreadable or truncated image"),
+    Case("dangling_rgb_symlink", _dangling_rgb, "missing"),
     Case("missing_rgb", lambda s: remove(frame_file(s, "rgb", BAD)), "missing"),
     Case(
         "garbage_depth", lambda s: garbage(frame_file(s, "depth", BAD)), "unreadable or truncated depth image"
@@ -165,10 +167,16 @@ CASES = [
         "(frame 3): pose_cov is not a finite symmetric positive semi-definite",
     ),
     Case("mixed_depth", edit_rows(set_row(BAD, depth=None)), "7 frames have depth and 1 do not"),
-    Case("detections_unreadable", lambda s: garbage(_detections(s, 2)), "unreadable Parquet"),
+    Case("detections_unreadable", lambda s: garbage(_detections(s)), "unreadable Parquet"),
+    Case(
+        "detections_probs_not_a_list",
+        lambda s: _detections(s, probs=0.5),
+        "column probs must be list of numbers, got double",
+    ),
+    Case("detections_box_of_3", lambda s: _detections(s, box=[1, 2, 3]), "every box must have 4 values"),
     Case(
         "detections_wrong_probs_length",
-        lambda s: _detections(s, 5),
+        lambda s: _detections(s, probs=[0.2] * 5),
         "probs must have 2 values (the labels of scan.json), got lengths [5]",
     ),
     Case("gt_unreadable", lambda s: write_text(s / GT_DIR / "floorplan.json", "{walls: ["), "unreadable"),

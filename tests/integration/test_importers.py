@@ -260,7 +260,7 @@ def _flat_seven_scenes(root: Path, n: int = 6) -> list[np.ndarray]:
 def test_seven_scenes_flat_registration_colour_poses_and_gravity(tmp_path: Path) -> None:
     src = tmp_path / "kitchen"
     depth_poses = _flat_seven_scenes(src)
-    scan, out = import_ok("7scenes", src, tmp_path / "out", *_sets(CALIBRATION))
+    scan, out = import_ok("7scenes", src, tmp_path / "out", *_sets(CALIBRATION), "--set", "up_from=gravity")
     assert len(scan) == 6 and scan.has_depth
     cam = scan.camera
     assert (cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy) == (160, 120, 132.0, 132.0, 80.0, 60.0)

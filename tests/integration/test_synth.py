@@ -35,24 +35,59 @@ def test_every_preset_validates(tmp_path: Path, preset: str) -> None:
 
 @pytest.mark.parametrize("preset", ["home3", "home-manhattan", "home-free", "office8"])
 def test_everything_is_seen(tmp_path: Path, preset: str) -> None:
-    """Over the whole drive every wall, opening and object covers some pixels (low resolution)."""
-    cfg = resolve_config(SPEC, PRESETS, preset, overrides=[*LOW_RES, "width=96", "height=72", "poses='exact'"])
-    run(tmp_path / preset, cfg)
+    """Over the whole drive every wall, opening, object, floor and ceiling covers some pixels."""
+    cfg = resolve_config(
+        SPEC, PRESETS, preset, overrides=[*LOW_RES, "width=160", "height=120", "poses='exact'"]
+    )
+    summary = run(tmp_path / preset, cfg)
     seen = json.loads((tmp_path / preset / "gt" / "visibility.json").read_text())
-    for kind in ("walls", "openings", "objects"):
+    for kind in ("walls", "openings", "objects", "floors", "ceilings"):
         unseen = [k for k, v in seen[kind].items() if v == 0]
         assert not unseen, f"{kind} never seen: {unseen}"
+    assert summary["sessions"][0]["unseen"] == {}
 
 
 def test_cli_synth_and_bad_layout(tmp_path: Path) -> None:
     runner = CliRunner()
     out = tmp_path / "scan"
-    res = runner.invoke(cli, ["synth", str(out), "--preset", "tiny", "--detector", "none", "--frames", "5",
-                              "--quiet", "--set", "width=64", "--set", "height=48"])
+    res = runner.invoke(
+        cli,
+        [
+            "synth",
+            str(out),
+            "--preset",
+            "tiny",
+            "--detector",
+            "none",
+            "--frames",
+            "5",
+            "--quiet",
+            "--set",
+            "width=64",
+            "--set",
+            "height=48",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert validate_scan(out).valid
-    again = runner.invoke(cli, ["synth", str(tmp_path / "replay"), "--layout", str(out / "gt" / "layout.json"),
-                                "--detector", "none", "--frames", "3", "--width", "64", "--height", "48", "-q"])
+    again = runner.invoke(
+        cli,
+        [
+            "synth",
+            str(tmp_path / "replay"),
+            "--layout",
+            str(out / "gt" / "layout.json"),
+            "--detector",
+            "none",
+            "--frames",
+            "3",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "-q",
+        ],
+    )
     assert again.exit_code == 0, again.output
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "semmap-layout/1", "rooms": []}')

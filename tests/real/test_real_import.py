@@ -92,25 +92,24 @@ def _world_points(scan: Scan, indices: range) -> np.ndarray:
     return np.concatenate(clouds)
 
 
-def test_kitchen_gravity_makes_the_floor_level(shared_data: Path, kitchen: tuple[Scan, dict]) -> None:
+def test_kitchen_default_z_up_levels_the_floor(shared_data: Path, kitchen: tuple[Scan, dict]) -> None:
     scan, summary = kitchen
-    assert summary["up_method"] == "gravity vector (gravity-direction.txt)"
+    assert summary["up_method"] == "dominant horizontal plane"
     normal = _floor_normal(_world_points(scan, range(0, 1000, 50)))
-    tilt = np.degrees(np.arccos(normal[2]))
-    # Measured 1.7° (1.7–2.0° with other plane fits): the shipped gravity vector is that far from
-    # the floor, and from the table tops too. `up_from=floor` levels it (next test).
-    assert tilt < 2.5, tilt
+    assert np.degrees(np.arccos(normal[2])) < 0.5
 
 
-def test_kitchen_floor_option_levels_the_floor_exactly(shared_data: Path, tmp_path: Path) -> None:
+def test_kitchen_shipped_gravity_vector_is_tilted(shared_data: Path, tmp_path: Path) -> None:
+    """Why the floor is the default: the shipped gravity vector is about 1.7° off the floor."""
     out = tmp_path / "scan"
     semmap(
-        "import", "7scenes", shared_data / KITCHEN, out, "--link", "--stride", "20", "--set", "up_from=floor"
+        "import", "7scenes", shared_data / KITCHEN, out, "--link", "--stride", "20", "--set", "up_from=gravity"
     )
     scan = Scan.open(out)
-    assert scan.meta.source["up_method"] == "dominant horizontal plane"
+    assert scan.meta.source["up_method"] == "gravity vector (gravity-direction.txt)"
     normal = _floor_normal(_world_points(scan, range(len(scan))))
-    assert np.degrees(np.arccos(normal[2])) < 0.5
+    # Measured 1.7° (1.7–2.0° with other plane fits), and the table tops agree with the floor.
+    assert 1.0 < np.degrees(np.arccos(normal[2])) < 2.5
 
 
 def _depth_edges(depth: np.ndarray) -> np.ndarray:

@@ -132,11 +132,11 @@ def test_visible_fraction_without_full_area_comes_from_the_convex_hull() -> None
 
 
 # -- classification ----------------------------------------------------------------------------
-IN_SET = ("cup", "chair", "tvmonitor", "cell phone", "bottle", "person")
+IN_SET = ("cup", "chair", "tv", "cell phone", "bottle", "person")
 PARTNERS = {
     "cup": {"wine glass", "bowl"},
-    "chair": {"sofa", "bench"},
-    "tvmonitor": {"laptop"},
+    "chair": {"couch", "bench"},
+    "tv": {"laptop"},
     "cell phone": {"remote"},
     "bottle": {"vase"},
     "person": {"other"},
@@ -181,7 +181,7 @@ def test_confusion_rate_and_calibration_of_in_set_objects(tmp_path: Path, preset
         assert per_instance["mean"].var() > 1.1 * independent
 
 
-OOD = {"desk": "diningtable", "monitor": "tvmonitor", "lamp": "vase", "flux capacitor": None}
+OOD = {"desk": "dining table", "monitor": "tv", "lamp": "vase", "flux capacitor": None}
 
 
 @pytest.mark.parametrize("preset", ["clean", "realistic", "harsh"])
@@ -202,12 +202,12 @@ def test_out_of_set_objects_get_an_overconfident_in_set_label_at_the_documented_
             if nearest
             else {
                 "chair",
-                "diningtable",
-                "tvmonitor",
+                "dining table",
+                "tv",
                 "refrigerator",
                 "vase",
                 "suitcase",
-                "pottedplant",
+                "potted plant",
                 "book",
             }
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -17,7 +18,9 @@ from pipelines.synth.presets import PRESETS, SPEC
 from pipelines.synth.procedural import generate_layout
 
 
+@functools.cache
 def _layout(preset: str, seed: int = 0) -> Layout:
+    """Layouts are frozen and deterministic: each (preset, seed) is generated once for the whole module."""
     return generate_layout(resolve_config(SPEC, PRESETS, preset), seed)
 
 
@@ -29,10 +32,12 @@ def _right_angled(az: float) -> bool:
 def test_procedural_layouts_are_valid_homes(preset: str) -> None:
     cfg = resolve_config(SPEC, PRESETS, preset)
     for seed in range(2):
-        layout = generate_layout(cfg, seed)
+        layout = _layout(preset, seed)
         assert cfg["rooms_min"] <= len(layout.rooms) <= cfg["rooms_max"]
         assert {r.category for r in layout.rooms} <= set(CATEGORIES)
         assert all(0.08 <= w.thickness <= 0.3 for w in layout.walls)
+        assert min(w.length for w in layout.walls) >= 0.4 - 1e-3  # no stubs hidden inside wall joints
+        assert [o.instance for o in layout.objects] == list(range(1, len(layout.objects) + 1))
         assert {o.label for o in layout.objects} <= set(CLASSES)
         assert all(o.in_label_set == (o.label in COCO_LABELS) for o in layout.objects)
         # every room reachable through doors
@@ -77,10 +82,18 @@ def _edit(tmp_path: Path, fn) -> Path:
     [
         (lambda d: d.update(format="other/1"), "unknown format"),
         (lambda d: d["walls"][0].pop("thickness"), "missing key 'thickness'"),
-        (lambda d: d["walls"][0]["openings"].append(
-            {"id": 99, "kind": "door", "along": [0, 99.0], "z": [0, 2]}), "must lie within the wall"),
-        (lambda d: d["walls"][0]["openings"].append(
-            {"id": 98, "kind": "arch", "along": [0, 0.1], "z": [0, 2]}), "kind must be one of"),
+        (
+            lambda d: d["walls"][0]["openings"].append(
+                {"id": 99, "kind": "door", "along": [0, 99.0], "z": [0, 2]}
+            ),
+            "must lie within the wall",
+        ),
+        (
+            lambda d: d["walls"][0]["openings"].append(
+                {"id": 98, "kind": "arch", "along": [0, 0.1], "z": [0, 2]}
+            ),
+            "kind must be one of",
+        ),
         (lambda d: d["rooms"].append(dict(d["rooms"][0])), "duplicate room ids"),
         (lambda d: d["objects"][0].update(size=[0, 1, 1]), "size must be positive"),
         (lambda d: d["objects"][0].update(mesh="nowhere.ply"), "not found"),

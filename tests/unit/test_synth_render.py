@@ -72,7 +72,10 @@ def test_sift_finds_thousands_of_keypoints(home: tuple) -> None:
     _, _, mesh, traj = home
     renderer = Renderer(mesh, KINECT)
     sift = cv2.SIFT_create()
-    counts = [len(sift.detect(cv2.cvtColor(renderer.render(T).rgb, cv2.COLOR_RGB2GRAY))) for T in traj.T_world_cam[1::4]]
+    counts = [
+        len(sift.detect(cv2.cvtColor(renderer.render(T).rgb, cv2.COLOR_RGB2GRAY)))
+        for T in traj.T_world_cam[1::4]
+    ]
     assert np.mean(counts) >= 1000, counts
 
 

@@ -60,9 +60,9 @@ CONFIG = {
     "depth_scale": Param(1000.0, "depth PNG units per metre (7-Scenes: millimetres)"),
     "fps": Param(30.0, "frame rate that makes timestamps (frame index / fps)"),
     "up_from": Param(
-        "gravity",
-        "z-up from gravity-direction.txt ('gravity', when present) or from the "
-        "dominant horizontal plane ('floor')",
+        "floor",
+        "z-up from the dominant horizontal plane ('floor'; default: the shipped gravity-direction.txt of "
+        "the redkitchen is 1.7–2.0° off its floor and table tops) or from gravity-direction.txt ('gravity')",
         choices=("gravity", "floor"),
     ),
 }
