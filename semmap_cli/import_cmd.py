@@ -11,7 +11,8 @@ import click
 from pipelines.errors import ConfigError
 from pipelines.io.config import resolve_config
 from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers.common import ImportOptions, import_scan as run_import
+from pipelines.io.importers.common import ImportOptions
+from pipelines.io.importers.common import import_scan as run_import
 from semmap_cli.ui import Ui, command
 
 _FORMATS_HELP = "\n".join(f"  {name:<9} {m.SUMMARY}" for name, m in IMPORTERS.items())
@@ -29,7 +30,9 @@ def _pose_sigma(ctx: click.Context, param: click.Parameter, value: str | None) -
     return t, r
 
 
-@click.command("import", help=f"""Convert a public dataset into a semmap scan folder.
+@click.command(
+    "import",
+    help=f"""Convert a public dataset into a semmap scan folder.
 
 \b
 Formats:
@@ -44,23 +47,43 @@ is recorded in scan.json. Format-specific keys (intrinsics, calibration) are set
 Example:
   semmap import 7scenes ../shared/data/7scenes_redkitchen_1000 out/kitchen --link
   semmap import tum rgbd_dataset_freiburg3_long_office_household out/office --stride 2
-""")
+""",
+)
 @click.argument("fmt", metavar="FORMAT", type=click.Choice(sorted(IMPORTERS)))
 @click.argument("src", type=click.Path(path_type=Path))
 @click.argument("dst", type=click.Path(path_type=Path))
-@click.option("--stride", type=click.IntRange(min=1), default=1, show_default=True, help="Keep every N-th frame.")
+@click.option(
+    "--stride", type=click.IntRange(min=1), default=1, show_default=True, help="Keep every N-th frame."
+)
 @click.option("--max-frames", type=click.IntRange(min=1), default=None, help="Stop after N frames.")
-@click.option("--link", is_flag=True, help="Symlink source images that need no conversion instead of copying.")
-@click.option("--pose-sigma", callback=_pose_sigma, metavar="TRANS_M,ROT_DEG",
-              help="Attach an isotropic pose covariance where the dataset has none.")
+@click.option(
+    "--link", is_flag=True, help="Symlink source images that need no conversion instead of copying."
+)
+@click.option(
+    "--pose-sigma",
+    callback=_pose_sigma,
+    metavar="TRANS_M,ROT_DEG",
+    help="Attach an isotropic pose covariance where the dataset has none.",
+)
 @click.option("--config", "config_file", type=click.Path(path_type=Path), help="TOML file of format keys.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one format key.")
 @click.option("--strict", is_flag=True, help="Fail on the first broken frame instead of skipping it.")
 @click.option("--force", is_flag=True, help="Replace DST if it exists.")
 @command
-def import_scan(fmt: str, src: Path, dst: Path, stride: int, max_frames: int | None, link: bool,
-                pose_sigma: tuple[float, float] | None, config_file: Path | None, overrides: tuple[str, ...],
-                strict: bool, force: bool, ui: Ui) -> None:
+def import_scan(
+    fmt: str,
+    src: Path,
+    dst: Path,
+    stride: int,
+    max_frames: int | None,
+    link: bool,
+    pose_sigma: tuple[float, float] | None,
+    config_file: Path | None,
+    overrides: tuple[str, ...],
+    strict: bool,
+    force: bool,
+    ui: Ui,
+) -> None:
     module = IMPORTERS[fmt]
     if any(o.split("=", 1)[0] == "help" for o in overrides):
         for key, p in module.CONFIG.items():

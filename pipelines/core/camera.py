@@ -31,8 +31,13 @@ class PinholeCamera:
         """The same camera at another resolution (pixel-centre convention of OpenCV)."""
         sx, sy = width / self.width, height / self.height
         return PinholeCamera(
-            width, height, self.fx * sx, self.fy * sy,
-            (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5, self.depth_scale,
+            width,
+            height,
+            self.fx * sx,
+            self.fy * sy,
+            (self.cx + 0.5) * sx - 0.5,
+            (self.cy + 0.5) * sy - 0.5,
+            self.depth_scale,
         )
 
     def project(self, points_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -46,9 +51,7 @@ class PinholeCamera:
     def project_jacobian(self, point_cam: np.ndarray) -> np.ndarray:
         """2×3 Jacobian of the pixel with respect to the camera-frame point."""
         x, y, z = point_cam
-        return np.array(
-            [[self.fx / z, 0.0, -self.fx * x / z**2], [0.0, self.fy / z, -self.fy * y / z**2]]
-        )
+        return np.array([[self.fx / z, 0.0, -self.fx * x / z**2], [0.0, self.fy / z, -self.fy * y / z**2]])
 
     def backproject(self, pixels: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Camera-frame points (N, 3) of pixels (N, 2) at z-depths (N,)."""

@@ -22,8 +22,15 @@ def up_prior_from_cameras(rotations_world_cam: np.ndarray) -> np.ndarray:
     return up / n if n > 0 else UP.copy()
 
 
-def up_from_horizontal_planes(points: np.ndarray, prior_up: np.ndarray, *, max_angle_deg: float = 30.0,
-                              voxel: float = 0.05, distance: float = 0.02, seed: int = 0) -> np.ndarray | None:
+def up_from_horizontal_planes(
+    points: np.ndarray,
+    prior_up: np.ndarray,
+    *,
+    max_angle_deg: float = 30.0,
+    voxel: float = 0.05,
+    distance: float = 0.02,
+    seed: int = 0,
+) -> np.ndarray | None:
     """Normal of the dominant horizontal plane (sign towards prior_up), or None if none is found."""
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=float)))
     pcd = pcd.voxel_down_sample(voxel)

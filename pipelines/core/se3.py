@@ -15,7 +15,7 @@ _SMALL = 1e-10
 def hat(v: np.ndarray) -> np.ndarray:
     """Skew-symmetric matrix [v]× with hat(a) @ b == cross(a, b); works on (..., 3)."""
     v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
+    out = np.zeros((*v.shape[:-1], 3, 3))
     out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
     out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]

@@ -64,8 +64,15 @@ def read_manifest(stage_dir: Path) -> dict[str, Any] | None:
 class StageOutput:
     """Context manager owning one stage's output folder (see the module docstring)."""
 
-    def __init__(self, out_root: str | Path, stage: str, config: dict[str, Any], *,
-                 inputs: list[Path], force: bool = False):
+    def __init__(
+        self,
+        out_root: str | Path,
+        stage: str,
+        config: dict[str, Any],
+        *,
+        inputs: list[Path],
+        force: bool = False,
+    ):
         self.stage = stage
         self.final = Path(out_root) / stage
         self.config = config
@@ -80,8 +87,9 @@ class StageOutput:
 
     @property
     def result(self) -> StageResult:
-        return StageResult(self.stage, self.final, self.counts, self.timings_s, self.up_to_date,
-                           self.warnings)
+        return StageResult(
+            self.stage, self.final, self.counts, self.timings_s, self.up_to_date, self.warnings
+        )
 
     def __enter__(self) -> StageOutput:
         self._t0 = time.perf_counter()
@@ -89,9 +97,13 @@ class StageOutput:
         self._input_fp = fingerprint_inputs(self.inputs)
         self._config_fp = fingerprint_config(self.config)
         old = read_manifest(self.final)
-        if (not self.force and old is not None and old.get("input_fingerprint") == self._input_fp
-                and old.get("config_fingerprint") == self._config_fp
-                and old.get("semmap_version") == __version__):
+        if (
+            not self.force
+            and old is not None
+            and old.get("input_fingerprint") == self._input_fp
+            and old.get("config_fingerprint") == self._config_fp
+            and old.get("semmap_version") == __version__
+        ):
             self.up_to_date = True
             self.counts = dict(old.get("counts", {}))
             self.timings_s = dict(old.get("timings_s", {}))
@@ -99,8 +111,9 @@ class StageOutput:
         self.dir = self._stack.enter_context(atomic_directory(self.final, overwrite=True))
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> bool:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> bool:
         if exc_type is None and not self.up_to_date:
             self.timings_s.setdefault("total", round(time.perf_counter() - self._t0, 3))
             manifest = {

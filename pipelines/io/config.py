@@ -89,8 +89,14 @@ def _apply(config: dict[str, Any], spec: ConfigSpec, values: Mapping[str, Any], 
         config[key] = _check_type(key, value, spec[key], source)
 
 
-_KINDS = {bool: "true or false", int: "an integer", float: "a number", list: "a list", tuple: "a list",
-          str: "a string"}
+_KINDS = {
+    bool: "true or false",
+    int: "an integer",
+    float: "a number",
+    list: "a list",
+    tuple: "a list",
+    str: "a string",
+}
 
 
 def _check_type(key: str, value: Any, param: Param, source: str) -> Any:

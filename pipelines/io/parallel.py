@@ -39,7 +39,8 @@ def keep_frame_memory() -> bool:
         return False
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
     return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_BYTES)) and bool(
-        mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD_BYTES))
+        mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD_BYTES)
+    )
 
 
 def default_workers() -> int:
@@ -47,8 +48,9 @@ def default_workers() -> int:
     return min(4, os.cpu_count() or 1)
 
 
-def bounded_map(pool: ThreadPoolExecutor, fn: Callable[[T], R], items: Iterable[T],
-                window: int) -> Iterator[Future[R]]:
+def bounded_map(
+    pool: ThreadPoolExecutor, fn: Callable[[T], R], items: Iterable[T], window: int
+) -> Iterator[Future[R]]:
     """Yield the futures of fn(item) in input order, with at most `window` of them alive at a time.
 
     "Alive" counts the future the caller holds: the next item is submitted only when the caller

@@ -134,8 +134,13 @@ class ScanMeta:
             raise BadInputError(path, f"camera must have the keys {', '.join(keys)}")
         try:
             camera = PinholeCamera(
-                int(cam["width"]), int(cam["height"]), float(cam["fx"]), float(cam["fy"]),
-                float(cam["cx"]), float(cam["cy"]), float(cam["depth_scale"]),
+                int(cam["width"]),
+                int(cam["height"]),
+                float(cam["fx"]),
+                float(cam["fy"]),
+                float(cam["cx"]),
+                float(cam["cy"]),
+                float(cam["depth_scale"]),
             )
         except (TypeError, ValueError):
             raise BadInputError(path, "camera values must be numbers") from None
@@ -155,6 +160,7 @@ class ScanMeta:
 
     def save(self, path: Path) -> None:
         path.write_text(json.dumps(self.to_json(), indent=2) + "\n")
+
 
 # detections.parquet (docs/detections-format.md): things and stuff of a panoptic detector per frame.
 DETECTIONS_SCHEMA = pa.schema(

@@ -156,8 +156,13 @@ class Scan:
                 where, "pose_cov is not a finite symmetric positive semi-definite 6×6 matrix", fid
             )
         return Frame(
-            index=i, frame=fid, timestamp=float(self.timestamps[i]), T_world_cam=T, pose_cov=cov,
-            rgb_path=rgb_path, depth_path=None if depth_rel is None else self.root / depth_rel,
+            index=i,
+            frame=fid,
+            timestamp=float(self.timestamps[i]),
+            T_world_cam=T,
+            pose_cov=cov,
+            rgb_path=rgb_path,
+            depth_path=None if depth_rel is None else self.root / depth_rel,
         )
 
     def load_frame(self, i: int, rgb: bool = True, depth: bool = True) -> Frame:

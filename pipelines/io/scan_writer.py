@@ -29,8 +29,16 @@ class ScanWriter:
     on any error nothing is left behind.
     """
 
-    def __init__(self, dst: str | Path, meta: ScanMeta, *, overwrite: bool = False, link: bool = False,
-                 rgb_ext: str = ".jpg", workers: int | None = None):
+    def __init__(
+        self,
+        dst: str | Path,
+        meta: ScanMeta,
+        *,
+        overwrite: bool = False,
+        link: bool = False,
+        rgb_ext: str = ".jpg",
+        workers: int | None = None,
+    ):
         self.dst = Path(dst)
         self.meta = meta
         self.overwrite = overwrite
@@ -114,8 +122,9 @@ class ScanWriter:
         else:
             shutil.copyfile(src, dst)
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> bool:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> bool:
         try:
             if exc_type is None:
                 self._drain()
@@ -131,4 +140,3 @@ class ScanWriter:
             for f in self._futures:
                 f.cancel()
         return bool(self._stack.__exit__(exc_type, exc, tb))
-

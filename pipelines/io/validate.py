@@ -34,8 +34,11 @@ class ValidationReport:
         return not self.problems
 
     def to_json(self) -> dict[str, Any]:
-        return {**self.summary, "valid": self.valid,
-                "problems": [{"path": p, "problem": m} for p, m in self.problems]}
+        return {
+            **self.summary,
+            "valid": self.valid,
+            "problems": [{"path": p, "problem": m} for p, m in self.problems],
+        }
 
 
 def validate_scan(root: str | Path, on_frame: Callable[[], None] | None = None) -> ValidationReport:
@@ -80,8 +83,12 @@ def _header_summary(scan: Scan) -> dict[str, Any]:
 def _check_depth_columns(scan: Scan, report: ValidationReport) -> None:
     with_depth = sum(p is not None for p in scan.depth_paths)
     if 0 < with_depth < len(scan):
-        report.problems.append((str(scan.root / FRAMES_PARQUET),
-                                f"{with_depth} frames have depth and {len(scan) - with_depth} do not"))
+        report.problems.append(
+            (
+                str(scan.root / FRAMES_PARQUET),
+                f"{with_depth} frames have depth and {len(scan) - with_depth} do not",
+            )
+        )
 
 
 def _scan_frames(scan: Scan, report: ValidationReport, on_frame: Callable[[], None] | None) -> None:
@@ -109,7 +116,9 @@ def _scan_frames(scan: Scan, report: ValidationReport, on_frame: Callable[[], No
     depth = np.concatenate(samples) if samples else np.zeros(0)
     report.summary.update(
         frames_valid=len(positions),
-        trajectory_length_m=float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if len(pos) > 1 else 0.0,
+        trajectory_length_m=float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum())
+        if len(pos) > 1
+        else 0.0,
         depth_valid_fraction=valid_px / total_px if total_px else 0.0,
         depth_min_m=float(depth.min()) if depth.size else None,
         depth_median_m=float(np.median(depth)) if depth.size else None,
@@ -145,8 +154,12 @@ def _check_detections(scan: Scan, report: ValidationReport) -> None:
     k = len(scan.meta.labels)
     lengths = {len(p) for p in table.column("probs").to_pylist() if p is not None}
     if lengths - {k, k + 1}:
-        report.problems.append((str(path), f"probs must have {k} values (the labels of scan.json), "
-                                           f"got lengths {sorted(lengths)}"))
+        report.problems.append(
+            (
+                str(path),
+                f"probs must have {k} values (the labels of scan.json), got lengths {sorted(lengths)}",
+            )
+        )
 
 
 def _check_gt(scan: Scan, report: ValidationReport) -> None:

@@ -103,7 +103,15 @@ def test_kitchen_shipped_gravity_vector_is_tilted(shared_data: Path, tmp_path: P
     """Why the floor is the default: the shipped gravity vector is about 1.7° off the floor."""
     out = tmp_path / "scan"
     semmap(
-        "import", "7scenes", shared_data / KITCHEN, out, "--link", "--stride", "20", "--set", "up_from=gravity"
+        "import",
+        "7scenes",
+        shared_data / KITCHEN,
+        out,
+        "--link",
+        "--stride",
+        "20",
+        "--set",
+        "up_from=gravity",
     )
     scan = Scan.open(out)
     assert scan.meta.source["up_method"] == "gravity vector (gravity-direction.txt)"

@@ -97,8 +97,9 @@ def pose_sigma_covariance(trans_m: float, rot_deg: float) -> np.ndarray:
     return np.diag([trans_m**2] * 3 + [np.radians(rot_deg) ** 2] * 3)
 
 
-def import_scan(src: SourceScan, dst: Path, options: ImportOptions,
-                progress: Progress | None = None) -> dict[str, Any]:
+def import_scan(
+    src: SourceScan, dst: Path, options: ImportOptions, progress: Progress | None = None
+) -> dict[str, Any]:
     """Convert a parsed dataset into a scan folder at dst; returns counts for the summary."""
     progress = progress or SilentProgress()
     frames = src.frames[:: max(1, options.stride)]
@@ -134,10 +135,13 @@ def import_scan(src: SourceScan, dst: Path, options: ImportOptions,
     written = 0
     progress.start(len(frames), f"importing {src.name}")
     workers = min(4, os.cpu_count() or 1)
-    with ScanWriter(dst, meta, overwrite=options.force, link=options.link) as writer, \
-            ThreadPoolExecutor(workers) as pool:
-        for f, fut in zip(frames, bounded_map(pool, lambda f: _load(src, f), frames, 2 * workers),
-                          strict=True):
+    with (
+        ScanWriter(dst, meta, overwrite=options.force, link=options.link) as writer,
+        ThreadPoolExecutor(workers) as pool,
+    ):
+        for f, fut in zip(
+            frames, bounded_map(pool, lambda f: _load(src, f), frames, 2 * workers), strict=True
+        ):
             result = fut.result()
             progress.advance()
             if isinstance(result, BrokenFrameError):
@@ -150,7 +154,9 @@ def import_scan(src: SourceScan, dst: Path, options: ImportOptions,
             cov = default_cov if f.pose_cov is None else B @ f.pose_cov @ B.T
             keep_depth = f.depth is not None and src.depth_transform is None
             writer.add_frame(
-                f.frame, f.timestamp, T,
+                f.frame,
+                f.timestamp,
+                T,
                 rgb=rgb if src.rgb_transform else None,
                 rgb_src=None if src.rgb_transform else f.rgb,
                 depth_m=None if keep_depth else depth,
@@ -170,8 +176,9 @@ def import_scan(src: SourceScan, dst: Path, options: ImportOptions,
     }
 
 
-def _rigid_poses(frames: list[SourceFrame], skip: Callable[[BrokenFrameError], None]
-                 ) -> tuple[list[SourceFrame], float]:
+def _rigid_poses(
+    frames: list[SourceFrame], skip: Callable[[BrokenFrameError], None]
+) -> tuple[list[SourceFrame], float]:
     """Project nearly rigid rotations onto SO(3); frames with NaN or far-from-rigid poses are broken."""
     kept, worst = [], 0.0
     for f in frames:
@@ -184,9 +191,14 @@ def _rigid_poses(frames: list[SourceFrame], skip: Callable[[BrokenFrameError], N
             continue
         dev = rotation_deviation(T[:3, :3])
         if dev > SO3_TOLERANCE or np.linalg.det(T[:3, :3]) <= 0:
-            skip(BrokenFrameError(
-                f.pose_source, f"rotation is not orthonormal (singular values off by {dev:.2g}, "
-                               f"tolerance {SO3_TOLERANCE:g})", f.frame))
+            skip(
+                BrokenFrameError(
+                    f.pose_source,
+                    f"rotation is not orthonormal (singular values off by {dev:.2g}, "
+                    f"tolerance {SO3_TOLERANCE:g})",
+                    f.frame,
+                )
+            )
             continue
         worst = max(worst, dev)
         T = T.copy()

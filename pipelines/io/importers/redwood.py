@@ -45,7 +45,9 @@ def read_log(path: Path) -> list[tuple[int, np.ndarray, int]]:
             frame = int(lines[i][2]) if len(lines[i]) >= 3 else int(lines[i][0])
             rows = [[float(x) for x in lines[i + k]] for k in range(1, 5)]
         except (ValueError, IndexError):
-            raise BadInputError(path, f"line {i + 1}: expected a header and four rows of a 4×4 matrix") from None
+            raise BadInputError(
+                path, f"line {i + 1}: expected a header and four rows of a 4×4 matrix"
+            ) from None
         if any(len(r) != 4 for r in rows):
             raise BadInputError(path, f"line {i + 2}: pose rows must have four numbers")
         entries.append((frame, np.array(rows), i + 1))
@@ -81,14 +83,19 @@ def open_source(src: Path, config: dict) -> SourceScan:
     if len(entries) != len(pairs):
         raise BadInputError(traj, f"{len(entries)} poses for {len(pairs)} image pairs")
     h, w = read_rgb(pairs[0][0]).shape[:2]
-    camera = PinholeCamera(w, h, config["fx"], config["fy"], config["cx"], config["cy"], config["depth_scale"])
+    camera = PinholeCamera(
+        w, h, config["fx"], config["fy"], config["cx"], config["cy"], config["depth_scale"]
+    )
     frames = [
-        SourceFrame(frame=i, timestamp=i / config["fps"], T_world_cam=T, rgb=c, depth=d,
-                    pose_source=f"{traj}:{line}")
+        SourceFrame(
+            frame=i, timestamp=i / config["fps"], T_world_cam=T, rgb=c, depth=d, pose_source=f"{traj}:{line}"
+        )
         for i, ((_, T, line), (c, d)) in enumerate(zip(entries, pairs, strict=True))
     ]
     return SourceScan(
-        name=src.name, camera=camera, frames=frames,
+        name=src.name,
+        camera=camera,
+        frames=frames,
         source={"format": NAME, "path": str(src.absolute()), "trajectory": str(traj.name)},
         up=None,
     )
