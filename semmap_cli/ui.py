@@ -28,8 +28,9 @@ class Ui:
         self.out = Console(highlight=False, soft_wrap=True)
         self.err = Console(stderr=True, highlight=False, soft_wrap=True)
         self._bars: list[RichProgress] = []
-        logging.basicConfig(level=logging.DEBUG if verbose else logging.ERROR,
-                            format="%(levelname)s %(name)s: %(message)s")
+        logging.basicConfig(
+            level=logging.DEBUG if verbose else logging.ERROR, format="%(levelname)s %(name)s: %(message)s"
+        )
 
     def progress(self) -> RichProgress:
         """A progress bar on stderr; drawn only on a terminal (cron logs get no bar residue)."""
@@ -79,9 +80,13 @@ class RichProgress:
             return
         self.finish()
         self._bar = Progress(
-            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
             TextColumn("{task.fields[rate]}"),
-            TimeRemainingColumn(), console=self.ui.err, transient=True,
+            TimeRemainingColumn(),
+            console=self.ui.err,
+            transient=True,
         )
         self._bar.start()
         self._task = self._bar.add_task(description, total=total, rate="")

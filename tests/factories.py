@@ -12,8 +12,16 @@ from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_writer import ScanWriter
 
 
-def make_scan(root: Path, frames: int = 8, width: int = 64, height: int = 48, *, depth: bool = True,
-              pose_cov: bool = True, seed: int = 0) -> Path:
+def make_scan(
+    root: Path,
+    frames: int = 8,
+    width: int = 64,
+    height: int = 48,
+    *,
+    depth: bool = True,
+    pose_cov: bool = True,
+    seed: int = 0,
+) -> Path:
     """A camera moving 5 cm per frame along x in front of a wall 2 m away, with noise texture."""
     rng = np.random.default_rng(seed)
     camera = PinholeCamera(width, height, 0.9 * width, 0.9 * width, width / 2 - 0.5, height / 2 - 0.5, 1000.0)
