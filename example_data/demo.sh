@@ -9,3 +9,7 @@ mkdir -p "$OUT"
 
 echo "== semmap validate $SCAN"
 "$SEMMAP" validate "$SCAN"
+
+echo "== semmap synth $OUT/synth-tiny (a fresh synthetic scan with exact ground truth)"
+"$SEMMAP" synth "$OUT/synth-tiny" --preset tiny --seed 7 --frames 40 --width 320 --height 240 --force
+"$SEMMAP" validate "$OUT/synth-tiny" --quiet && echo "synth-tiny: valid"
