@@ -5,6 +5,8 @@ from __future__ import annotations
 import click
 
 from pipelines import __version__
+from semmap_cli.eval_cmd import eval_group
+from semmap_cli.floorplan_cmd import floorplan
 from semmap_cli.import_cmd import import_scan
 from semmap_cli.synth_cmd import synth
 from semmap_cli.validate_cmd import validate
@@ -25,6 +27,8 @@ def cli() -> None:
 cli.add_command(validate)
 cli.add_command(import_scan)
 cli.add_command(synth)
+cli.add_command(floorplan)
+cli.add_command(eval_group)
 
 
 def main() -> None:

@@ -29,7 +29,7 @@ def organized_normals(
     n = np.zeros((H, W, 3), np.float32)
     ok = np.zeros((H, W), bool)
     s = step
-    if H <= 2 * s or W <= 2 * s:
+    if 2 * s >= H or 2 * s >= W:
         return n, ok
     c = (slice(s, H - s), slice(s, W - s))
     left, right = P[s:-s, : -2 * s], P[s:-s, 2 * s :]

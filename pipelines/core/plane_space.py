@@ -316,3 +316,29 @@ def pps_depth_behind(pps: np.ndarray, cov: np.ndarray, point: np.ndarray) -> tup
     J = -(plane_jacobian(pps)[:3].T @ p)  # ∂(−n·p)/∂(θ, φ, d) from ∂n/∂(θ, φ, d)
     J[2] += 1.0
     return float(d - n @ p), float(J @ np.asarray(cov, dtype=float) @ J)
+
+
+def fit_plane_moments(
+    points: np.ndarray, *, viewpoint: np.ndarray | None = None, noise_sigma: float | None = None
+) -> PlaneFit:
+    """fit_plane computed from the points' first and second moments only (the same PlaneFit): with
+    S = Σ xxᵀ and s = Σ x, JᵀJ = [[uᵀSu, uᵀSv, −u·s], [vᵀSu, vᵀSv, −v·s], [−u·s, −v·s, N]] and the
+    residual sum of squares is the smallest eigenvalue of the centred scatter, so the cost is one 3×3
+    product over the points instead of an N×3 Jacobian (the per-frame wall patches use it)."""
+    X = np.asarray(points, dtype=float)
+    N = len(X)
+    s = X.sum(axis=0)
+    S = X.T @ X
+    c = s / N
+    w, vecs = np.linalg.eigh(S - N * np.outer(c, c))
+    n, d = orient_plane(vecs[:, 0], float(vecs[:, 0] @ c), np.zeros(3) if viewpoint is None else viewpoint)
+    u, v = vecs[:, 1], vecs[:, 2]
+    sigma = float(np.sqrt(max(w[0], 0.0) / (N - 3))) if noise_sigma is None else float(noise_sigma)
+    JtJ = np.array([
+        [u @ S @ u, u @ S @ v, -u @ s],
+        [v @ S @ u, v @ S @ v, -v @ s],
+        [-u @ s, -v @ s, float(N)],
+    ])  # fmt: skip
+    G = np.zeros((4, 3))
+    G[:3, 0], G[:3, 1], G[3, 2] = u, v, 1.0
+    return PlaneFit(n, float(d), G @ (sigma**2 * np.linalg.inv(JtJ)) @ G.T, sigma, N)

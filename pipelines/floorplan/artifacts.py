@@ -8,14 +8,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pyarrow as pa  # noqa: E402
-import pyarrow.parquet as pq  # noqa: E402
-import trimesh  # noqa: E402
-from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import trimesh
+from matplotlib.patches import Polygon as MplPolygon
 
-from pipelines.floorplan.refine import FloorPlan, PlanWall  # noqa: E402
+from pipelines.floorplan.refine import FloorPlan, PlanWall
 
 WALLS, OPENINGS, ROOMS = "walls.parquet", "openings.parquet", "rooms.parquet"
 MESH, SVG, PNG = "floorplan.ply", "floorplan.svg", "floorplan.png"
@@ -61,7 +61,8 @@ def openings_table(plan: FloorPlan) -> pa.Table:
     o = plan.openings
     return pa.Table.from_arrays([
         pa.array([x.id for x in o], pa.int32()), pa.array([x.wall for x in o], pa.int32()),
-        pa.array([x.kind for x in o], pa.string()), _fixed([x.start for x in o], 2), _fixed([x.end for x in o], 2),
+        pa.array([x.kind for x in o], pa.string()),
+        _fixed([x.start for x in o], 2), _fixed([x.end for x in o], 2),
         pa.array([x.z0 for x in o], pa.float64()), pa.array([x.z1 for x in o], pa.float64()),
         pa.array([float(np.linalg.norm(x.end - x.start)) for x in o], pa.float64()),
         pa.array([x.votes for x in o], pa.int32()),
@@ -71,7 +72,8 @@ def openings_table(plan: FloorPlan) -> pa.Table:
 def rooms_table(plan: FloorPlan) -> pa.Table:
     r = plan.rooms
     return pa.Table.from_arrays([
-        pa.array([x.id for x in r], pa.int32()), pa.array([x.polygon.tolist() for x in r], ROOMS_SCHEMA.field(1).type),
+        pa.array([x.id for x in r], pa.int32()),
+        pa.array([x.polygon.tolist() for x in r], ROOMS_SCHEMA.field(1).type),
         pa.array([x.area for x in r], pa.float64()), pa.array([None] * len(r), pa.string()),
     ], schema=ROOMS_SCHEMA)  # fmt: skip
 
@@ -80,8 +82,15 @@ def _wall_pieces(wall: PlanWall) -> list[tuple[float, float, float, float]]:
     """(along0, along1, z0, z1) solid boxes of a wall around its openings."""
     L = wall.length
     u = (wall.end - wall.start) / max(L, 1e-9)
-    spans = sorted((float(np.clip((o.start - wall.start) @ u, 0, L)), float(np.clip((o.end - wall.start) @ u, 0, L)),
-                    o.z0, o.z1) for o in wall.openings)
+    spans = sorted(
+        (
+            float(np.clip((o.start - wall.start) @ u, 0, L)),
+            float(np.clip((o.end - wall.start) @ u, 0, L)),
+            o.z0,
+            o.z1,
+        )
+        for o in wall.openings
+    )
     spans = [(min(a, b), max(a, b), z0, z1) for a, b, z0, z1 in spans]
     pieces, cursor = [], 0.0
     for a0, a1, z0, z1 in spans:
@@ -118,7 +127,9 @@ def draw_top_view(plan: FloorPlan, ax: plt.Axes) -> None:
     for r in plan.rooms:
         ax.add_patch(MplPolygon(r.polygon, closed=True, facecolor="#e8f0fa", edgecolor="none", zorder=0))
         c = r.polygon.mean(axis=0)
-        ax.text(c[0], c[1], f"room {r.id}\n{r.area:.1f} m²", ha="center", va="center", fontsize=7, color="#345")
+        ax.text(
+            c[0], c[1], f"room {r.id}\n{r.area:.1f} m²", ha="center", va="center", fontsize=7, color="#345"
+        )
     for w in plan.walls:
         u = (w.end - w.start) / max(w.length, 1e-9)
         nv = np.array([-u[1], u[0]]) * w.thickness.value / 2
@@ -127,8 +138,14 @@ def draw_top_view(plan: FloorPlan, ax: plt.Axes) -> None:
         ax.add_patch(MplPolygon(quad, closed=True, zorder=2, **style))
         for o in w.openings:
             colour = "#b5651d" if o.kind == "door" else "#1f77ff"
-            ax.plot([o.start[0], o.end[0]], [o.start[1], o.end[1]], color=colour, lw=3.5, zorder=3,
-                    solid_capstyle="butt")
+            ax.plot(
+                [o.start[0], o.end[0]],
+                [o.start[1], o.end[1]],
+                color=colour,
+                lw=3.5,
+                zorder=3,
+                solid_capstyle="butt",
+            )
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")
@@ -143,7 +160,9 @@ def write_artifacts(plan: FloorPlan, out: Path) -> None:
     wall_mesh(plan).export(out / MESH)
     fig, ax = plt.subplots(figsize=(8, 8))
     draw_top_view(plan, ax)
-    ax.set_title(f"floor plan: {len(plan.walls)} walls, {len(plan.openings)} openings, {len(plan.rooms)} rooms")
+    ax.set_title(
+        f"floor plan: {len(plan.walls)} walls, {len(plan.openings)} openings, {len(plan.rooms)} rooms"
+    )
     fig.savefig(out / SVG)
     fig.savefig(out / PNG, dpi=100)
     plt.close(fig)

@@ -7,13 +7,19 @@ from pipelines.io.config import Param
 
 CONFIG: dict[str, Param] = {
     # wall pixels (issue item 1)
-    "stride": Param(4, "use every stride-th depth pixel in each direction (4: 160×120 samples at 640×480)"),
+    "sample_width": Param(
+        160,
+        "depth is sampled on a grid about this many samples wide (stride = image width // it; 4 at 640×480)",
+    ),
     "min_depth_m": Param(0.3, "nearest depth used (m)"),
     "max_depth_m": Param(4.5, "farthest depth used (m): beyond it Kinect-class noise swamps wall planes"),
     "normal_smooth": Param(3, "box filter (samples) over the point grid before differencing for normals"),
-    "horizontal_tol_deg": Param(12.0, "a point is a wall candidate when its normal is this close to horizontal"),
+    "horizontal_tol_deg": Param(
+        12.0, "a point is a wall candidate when its normal is this close to horizontal"
+    ),
     "wall_mask": Param(
-        "auto", "auto: use the `wall` stuff masks of detections.parquet when present; off: geometry only",
+        "auto",
+        "auto: use the `wall` stuff masks of detections.parquet when present; off: geometry only",
         ("auto", "off"),
     ),
     # per-frame patches (item 2)
@@ -21,7 +27,7 @@ CONFIG: dict[str, Param] = {
     "azimuth_window_deg": Param(8.0, "points within this azimuth of a histogram peak join its cluster (deg)"),
     "offset_bin_m": Param(0.02, "offset histogram bin within one azimuth cluster (m)"),
     "inlier_m": Param(0.05, "point-to-plane distance of a patch's inliers (m)"),
-    "min_patch_points": Param(120, "fewest inlier samples of a patch"),
+    "min_patch_fraction": Param(0.006, "fewest inlier samples of a patch, as a share of the frame's samples"),
     "min_patch_width_m": Param(0.4, "narrowest patch along the wall (geometry only; m)"),
     "min_patch_height_m": Param(0.8, "lowest patch (geometry only; m): furniture sides are shorter"),
     "mask_min_width_m": Param(0.25, "narrowest patch when a wall mask selects the pixels (m)"),
@@ -29,9 +35,12 @@ CONFIG: dict[str, Param] = {
     "split_gap_m": Param(0.5, "a gap this wide along a patch splits it into two patches (m)"),
     "vertical_tol_deg": Param(3.0, "patches whose fitted normal is further from horizontal are rejected"),
     # uncertainty (item 3)
-    "pose_uncertainty": Param(True, "propagate the 6×6 pose covariance into the patches (false: exact poses)"),
+    "pose_uncertainty": Param(
+        True, "propagate the 6×6 pose covariance into the patches (false: exact poses)"
+    ),
     "weighting": Param(
-        "covariance", "covariance: fuse by information; equal: every observation weighs the same",
+        "covariance",
+        "covariance: fuse by information; equal: every observation weighs the same",
         ("covariance", "equal"),
     ),
     "pose_sigma": Param([0.02, 1.0], "[m, deg] isotropic pose noise for frames without pose_cov"),
@@ -41,8 +50,9 @@ CONFIG: dict[str, Param] = {
     "max_sigma_azimuth_deg": Param(8.0, "observations with a larger azimuth std are dropped (deg)"),
     "max_sigma_offset_m": Param(0.3, "observations with a larger offset std are dropped (m)"),
     "pose_correlation_s": Param(
-        4.0, "pose errors are treated as fully correlated within this time and independent across it (s; 0:"
-        " every frame independent, the original Sigma-FP fusion)"
+        4.0,
+        "pose errors are treated as fully correlated within this time and independent across it (s; 0:"
+        " every frame independent, the original Sigma-FP fusion)",
     ),
     # association and fusion (item 4)
     "gate_chi2": Param(16.27, "Mahalanobis gate of a patch against a wall (χ²₃, 99.9 %)"),
@@ -58,24 +68,35 @@ CONFIG: dict[str, Param] = {
     # openings (item 6)
     "opening_cell_m": Param(0.05, "cell of the per-wall opening grid (m)"),
     "opening_margin_m": Param(0.15, "depth this far behind a wall plane counts as seen through it (m)"),
-    "opening_max_incidence_deg": Param(70.0, "invalid depth counts as a hole only at smaller incidence (deg)"),
+    "opening_max_incidence_deg": Param(
+        70.0, "invalid depth counts as a hole only at smaller incidence (deg)"
+    ),
     "opening_hole_ratio": Param(0.6, "share of see-through votes that makes a cell a hole"),
     "opening_min_votes": Param(3, "fewest votes of a cell to decide it"),
+    "opening_reach_m": Param(
+        1.2, "votes are cast this far beyond a face's seen ends (a door splits a face in two; m)"
+    ),
     "opening_min_width_m": Param(0.4, "narrowest opening (m)"),
     "opening_min_height_m": Param(0.4, "lowest opening (m)"),
-    "door_floor_tol_m": Param(0.15, "an opening starting this close to the floor is a door (extended to it)"),
+    "door_floor_tol_m": Param(0.3, "an opening starting this close to the floor is a door (extended to it)"),
+    "level_band_m": Param(
+        0.1,
+        "depth seen this close to the floor or ceiling height casts no surface vote (it is the floor"
+        " behind a doorway as often as the wall)",
+    ),
     # refinement (item 7)
     "merge_offset_m": Param(0.08, "parallel centrelines closer than this are one wall (m)"),
+    "bridge_gap_m": Param(1.3, "collinear centrelines with a gap up to this wide are one wall (doorways; m)"),
     "snap_m": Param(0.5, "an endpoint moves to a wall–wall intersection at most this far back (m)"),
-    "extend_m": Param(1.2, "an endpoint extends to a wall–wall intersection at most this far (m)"),
+    "extend_m": Param(1.5, "an endpoint extends to a wall–wall intersection at most this far (m)"),
     "min_wall_length_m": Param(0.25, "shorter wall pieces are dropped (m)"),
     "min_room_area_m2": Param(1.5, "smaller polygons of the wall graph are not rooms (m²)"),
 }
 
 PRESETS: dict[str, dict] = {
     "default": {},
-    "fast": {"stride": 8, "min_patch_points": 40},
-    "fine": {"stride": 2, "min_patch_points": 400},
+    "fast": {"sample_width": 80},
+    "fine": {"sample_width": 320},
     # ablations (benchmarks/bench_floorplan.py)
     "exact-poses": {"pose_uncertainty": False},
     "equal-weights": {"weighting": "equal"},

@@ -11,7 +11,10 @@ With the window at 0 this is the original Sigma-FP product of Gaussians.
 Association looks only at the walls registered in the neighbouring (azimuth, offset) bins of the index,
 with azimuth bins wrapping around ±180°, so the work per frame grows with the walls near the observation,
 not with the map. A candidate must pass the χ² Mahalanobis gate and overlap (or nearly) along the wall;
-the remaining candidate with the smallest Bhattacharyya distance takes the observation.
+the remaining candidate with the smallest Bhattacharyya distance takes the observation. A face seen in
+two places of one wall starts as two faces (they did not overlap yet); as soon as the face that took an
+observation has grown to overlap (or nearly) a neighbour that passes the same χ² gate with it, the two
+are fused into one face (`WallMap.merge_neighbours`), so one wall face never stays split in two.
 """
 
 from __future__ import annotations
@@ -51,8 +54,9 @@ class Observation:
         return self.cov_fit + self.cov_pose
 
 
-def observe(patch: Patch, T: np.ndarray, cov_pose: np.ndarray, time: float, frame: int,
-            config: dict) -> Observation | None:
+def observe(
+    patch: Patch, T: np.ndarray, cov_pose: np.ndarray, time: float, frame: int, config: dict
+) -> Observation | None:
     """The patch in the world with its propagated uncertainty; None when that is too large (dropped)."""
     pps, A, B = world_pps_jacobians(T, patch.fit.n, patch.fit.d)
     cov_fit = A @ patch.fit.cov @ A.T
@@ -61,10 +65,19 @@ def observe(patch: Patch, T: np.ndarray, cov_pose: np.ndarray, time: float, fram
         cov_fit, cov_p = EQUAL_COV.copy(), np.zeros((3, 3))
     else:
         total = cov_fit + cov_p
-        if (np.sqrt(total[1, 1]) > np.radians(config["max_sigma_azimuth_deg"])
-                or np.sqrt(total[2, 2]) > config["max_sigma_offset_m"]):
+        if (
+            np.sqrt(total[1, 1]) > np.radians(config["max_sigma_azimuth_deg"])
+            or np.sqrt(total[2, 2]) > config["max_sigma_offset_m"]
+        ):
             return None
     return Observation(pps, cov_fit, cov_p, patch.points_grav + T[:3, 3], time, frame)
+
+
+def _fuse2(
+    a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Product of two independent PPS Gaussians (mean, cov)."""
+    return fuse_pps(np.stack([a[0], b[0]]), np.stack([a[1], b[1]]))
 
 
 @dataclass
@@ -81,7 +94,7 @@ class WallFace:
     last_frame: int = -1
     closed: tuple[np.ndarray, np.ndarray] | None = None
     window: dict = field(default_factory=dict)
-    votes: object = None  # openings.VoteGrid, attached by the stage
+    votes: object = None  # openings.VoteGrid, attached by the stage (anything with absorb(other, shift))
 
     @property
     def normal(self) -> np.ndarray:
@@ -107,7 +120,7 @@ class WallMap:
         self.index: dict[tuple[int, int], set[int]] = defaultdict(set)
         self._key: dict[int, tuple[int, int]] = {}
         self._next = 1
-        self.n_phi = max(int(round(360.0 / config["bin_azimuth_deg"])), 3)
+        self.n_phi = max(round(360.0 / config["bin_azimuth_deg"]), 3)
         self.comparisons = 0
 
     # -- index ------------------------------------------------------------------------------------
@@ -128,6 +141,10 @@ class WallMap:
         self.index[self._key.pop(face_id)].discard(face_id)
         del self.faces[face_id]
 
+    def _gap(self, face: WallFace, s: np.ndarray) -> float:
+        """Gap along `face` between its extent and positions s (0 when they overlap)."""
+        return max(float(np.min(s)) - face.s_range[1], face.s_range[0] - float(np.max(s)), 0.0)
+
     def candidates(self, pps: np.ndarray) -> list[WallFace]:
         """Faces in the 3×3 neighbouring bins (azimuth wrapping around)."""
         i, j = self._bin(pps)
@@ -145,9 +162,7 @@ class WallMap:
             self.comparisons += 1
             if pps_mahalanobis_sq(obs.pps, obs.cov, face.mean, face.cov) > self.config["gate_chi2"]:
                 continue
-            s = face.along(obs.points)
-            gap = max(s.min() - face.s_range[1], face.s_range[0] - s.max(), 0.0)
-            if gap > self.config["overlap_gap_m"]:
+            if self._gap(face, face.along(obs.points)) > self.config["overlap_gap_m"]:
                 continue
             b = float(pps_bhattacharyya(obs.pps, obs.cov, face.mean, face.cov))
             if b < best_b:
@@ -157,20 +172,89 @@ class WallMap:
         else:
             self._fuse(best, obs)
         self._extend(best, obs)
+        self.merge_neighbours(best)
         self._register(best)
         return best
 
+    def _ends(self, face: WallFace) -> np.ndarray:
+        return face.anchor + np.outer(face.s_range, face.direction)
+
+    def merge_neighbours(self, face: WallFace) -> None:
+        """Fuse into `face` every neighbour with the same orientation that passes the χ² gate against it and
+        overlaps it (or leaves at most `overlap_gap_m`): two pieces of one wall face seen apart at first."""
+        for other in self.candidates(face.mean):
+            if other.id == face.id or not np.isfinite(other.s_range[0]):
+                continue
+            self.comparisons += 1
+            if pps_mahalanobis_sq(face.mean, face.cov, other.mean, other.cov) > self.config["gate_chi2"]:
+                continue
+            if self._gap(face, face.along(self._ends(other))) > self.config["overlap_gap_m"]:
+                continue
+            self._absorb(face, other)
+
+    def _absorb(self, face: WallFace, other: WallFace) -> None:
+        """Fuse `other` into `face` and drop it. Their open windows share one pose error when they started
+        within `pose_correlation_s` and are pooled, else the older one is closed first; the closed parts
+        are averaged by information but keep the smaller of the two covariances, not their product (the two
+        pieces were seen along the same trajectory, with the same pose errors)."""
+        wa, wb = face.window, other.window
+        if abs(wa["start"] - wb["start"]) <= self.config["pose_correlation_s"]:
+            shift = np.zeros(3)
+            shift[1] = wa["ref"] + azimuth_difference(wb["ref"], wa["ref"]) - wb["ref"]
+            wa["eta"] = wa["eta"] + wb["eta"] + wb["info"] @ shift
+            for k in ("info", "fit_info", "pose_sum", "n"):
+                wa[k] = wa[k] + wb[k]
+            wa["start"] = min(wa["start"], wb["start"])
+            closed_b = other.closed
+        else:
+            est_b = self._window_estimate(other)
+            closed_b = est_b if other.closed is None else _fuse2(other.closed, est_b)
+        if closed_b is not None and face.closed is not None:
+            # both pieces were seen along the same trajectory: their pose errors are shared, so merging
+            # moves the mean but claims no information beyond the better of the two
+            mean = _fuse2(face.closed, closed_b)[0]
+            better = min((face.closed[1], closed_b[1]), key=np.linalg.det)
+            face.closed = (mean, better.copy())
+        elif closed_b is not None:
+            face.closed = closed_b
+        self._update_estimate(face)
+        s = face.along(self._ends(other))
+        face.s_range = [min(face.s_range[0], s.min()), max(face.s_range[1], s.max())]
+        face.z_range = [min(face.z_range[0], other.z_range[0]), max(face.z_range[1], other.z_range[1])]
+        face.frames += other.frames
+        face.last_frame = max(face.last_frame, other.last_frame)
+        if face.votes is not None and other.votes is not None:
+            face.votes.absorb(other.votes, float(face.along(other.anchor)))
+        elif face.votes is None:
+            face.votes = other.votes
+        self.remove(other.id)
+
     def _new_face(self, obs: Observation) -> WallFace:
-        face = WallFace(self._next, obs.points[:, :2].mean(axis=0), obs.pps.copy(), obs.cov.copy(),
-                        [np.inf, -np.inf], [np.inf, -np.inf], frames=1, last_frame=obs.frame)
+        face = WallFace(
+            self._next,
+            obs.points[:, :2].mean(axis=0),
+            obs.pps.copy(),
+            obs.cov.copy(),
+            [np.inf, -np.inf],
+            [np.inf, -np.inf],
+            frames=1,
+            last_frame=obs.frame,
+        )
         self._next += 1
         self._open_window(face, obs)
         self.faces[face.id] = face
         return face
 
     def _open_window(self, face: WallFace, obs: Observation) -> None:
-        face.window = {"start": obs.time, "ref": obs.pps[1], "info": np.zeros((3, 3)), "eta": np.zeros(3),
-                       "fit_info": np.zeros((3, 3)), "pose_sum": np.zeros((3, 3)), "n": 0}
+        face.window = {
+            "start": obs.time,
+            "ref": obs.pps[1],
+            "info": np.zeros((3, 3)),
+            "eta": np.zeros(3),
+            "fit_info": np.zeros((3, 3)),
+            "pose_sum": np.zeros((3, 3)),
+            "n": 0,
+        }
         self._add_to_window(face, obs)
 
     def _add_to_window(self, face: WallFace, obs: Observation) -> None:
@@ -193,15 +277,14 @@ class WallMap:
     def _update_estimate(self, face: WallFace) -> None:
         est = self._window_estimate(face)
         if face.closed is not None:
-            est = fuse_pps(np.stack([face.closed[0], est[0]]), np.stack([face.closed[1], est[1]]))
+            est = _fuse2(face.closed, est)
         face.mean, face.cov = est[0].copy(), est[1].copy()
         face.mean[1] = float(np.arctan2(np.sin(face.mean[1]), np.cos(face.mean[1])))
 
     def _fuse(self, face: WallFace, obs: Observation) -> None:
         if obs.time - face.window["start"] > self.config["pose_correlation_s"]:
             est = self._window_estimate(face)
-            face.closed = est if face.closed is None else fuse_pps(
-                np.stack([face.closed[0], est[0]]), np.stack([face.closed[1], est[1]]))
+            face.closed = est if face.closed is None else _fuse2(face.closed, est)
             self._open_window(face, obs)
         else:
             self._add_to_window(face, obs)

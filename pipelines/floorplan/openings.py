@@ -3,7 +3,9 @@
 Every sample ray of a frame that meets a face's plane inside its known extent votes in the face's (s, z)
 grid: *surface* when the measured depth is at the plane, *hole* when it lies more than
 `opening_margin_m` behind it (an open door, the next room) or is invalid while the plane is in range and
-seen at a moderate incidence (glass, outside); a depth in front (an occluder) does not vote. At the end,
+seen at a moderate incidence (glass, outside) and every valid depth around it lies behind the plane too (a
+dropout next to valid depth at or in front of the plane is the sensor failing on a dark or shiny wall or
+an occluder, not a hole); a depth in front (an occluder) does not vote. At the end,
 cells with enough votes and a large hole share are cleaned (morphological open and close), their
 connected components become rectangles on the wall, and each is a door when it reaches the floor,
 else a window.
@@ -28,6 +30,7 @@ class OpeningBox:
     z0: float
     z1: float
     votes: int
+    open_top: bool = False  # nothing but unobserved cells above it, up to the top of the grid
 
 
 class VoteGrid:
@@ -38,31 +41,65 @@ class VoteGrid:
         self.origin = np.zeros(2, dtype=int)
         self.counts = np.zeros((2, 0, 0), dtype=np.int32)  # [surface, hole]
 
+    def _cover(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Grow the grid (in place) so that cells lo … hi − 1 exist."""
+        if self.counts.size:
+            hi_old = self.origin + self.counts.shape[1:]
+            if np.all(lo >= self.origin) and np.all(hi <= hi_old):
+                return
+            lo, hi = np.minimum(lo, self.origin), np.maximum(hi, hi_old)
+        grown = np.zeros((2, *(hi - lo)), dtype=np.int32)
+        o = self.origin - lo
+        grown[:, o[0] : o[0] + self.counts.shape[1], o[1] : o[1] + self.counts.shape[2]] = self.counts
+        self.counts, self.origin = grown, lo
+
     def add(self, s: np.ndarray, z: np.ndarray, hole: np.ndarray) -> None:
         if not len(s):
             return
         ij = np.floor(np.stack([s, z]) / self.cell).astype(int)
-        lo = np.minimum(ij.min(axis=1), self.origin) if self.counts.size else ij.min(axis=1)
-        hi_old = self.origin + self.counts.shape[1:]
-        hi = np.maximum(ij.max(axis=1) + 1, hi_old) if self.counts.size else ij.max(axis=1) + 1
-        if self.counts.size == 0 or np.any(lo < self.origin) or np.any(hi > hi_old):
-            grown = np.zeros((2, *(hi - lo)), dtype=np.int32)
-            o = self.origin - lo
-            grown[:, o[0] : o[0] + self.counts.shape[1], o[1] : o[1] + self.counts.shape[2]] = self.counts
-            self.counts, self.origin = grown, lo
+        self._cover(ij.min(axis=1), ij.max(axis=1) + 1)
         ij -= self.origin[:, None]
         flat = np.ravel_multi_index((hole.astype(int), ij[0], ij[1]), self.counts.shape)
-        self.counts += np.bincount(flat, minlength=self.counts.size).reshape(self.counts.shape).astype(np.int32)
+        self.counts += (
+            np.bincount(flat, minlength=self.counts.size).reshape(self.counts.shape).astype(np.int32)
+        )
+
+    def absorb(self, other: VoteGrid, shift_m: float) -> None:
+        """Add the votes of another face's grid whose s origin lies `shift_m` along this face (same cell)."""
+        if not other.counts.size:
+            return
+        lo = other.origin + np.array([round(shift_m / self.cell), 0])
+        hi = lo + other.counts.shape[1:]
+        self._cover(lo, hi)
+        o = lo - self.origin
+        self.counts[:, o[0] : o[0] + other.counts.shape[1], o[1] : o[1] + other.counts.shape[2]] += (
+            other.counts
+        )
 
 
-def cast_votes(face: WallFace, rays_w: np.ndarray, centre: np.ndarray, depth: np.ndarray,
-               z_bounds: tuple[float, float], config: dict) -> None:
-    """Vote with one frame's sample rays (N, 3 world directions of z = 1 camera rays) and raw depths (N,)."""
+def nearest_around(depth: np.ndarray, size: int = 7) -> np.ndarray:
+    """Per sample, the nearest valid depth in a size × size window of the (h, w) grid (inf where none):
+    invalid depth next to something close (below the sensor's range) is not a hole in a wall behind it."""
+    d = np.where(np.isfinite(depth) & (depth > 0), depth, np.inf).astype(np.float32)
+    return cv2.erode(d, np.ones((size, size), np.uint8))
+
+
+def cast_votes(
+    face: WallFace,
+    rays_w: np.ndarray,
+    ray_norm: np.ndarray,
+    centre: np.ndarray,
+    depth: np.ndarray,
+    near: np.ndarray,
+    z_bounds: tuple[float, float],
+    config: dict,
+) -> None:
+    """Vote with one frame's sample rays (N, 3 world directions of z = 1 camera rays) and their lengths
+    (N,), raw depths (N,) and nearest depths around each sample (N,, from nearest_around)."""
     n, d = face.normal, face.mean[2]
     denom = rays_w @ n
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (d - n @ centre) / denom
-    ray_norm = np.linalg.norm(rays_w, axis=1)
     cos_inc = -denom / ray_norm
     ok = (denom < 0) & (t > config["min_depth_m"]) & (t < config["max_depth_m"])
     if not ok.any():
@@ -70,27 +107,53 @@ def cast_votes(face: WallFace, rays_w: np.ndarray, centre: np.ndarray, depth: np
     idx = np.flatnonzero(ok)
     x = centre + t[idx, None] * rays_w[idx]
     s = face.along(x)
-    cell = config["opening_cell_m"]
-    inside = ((s > face.s_range[0] + cell) & (s < face.s_range[1] - cell)
-              & (x[:, 2] > z_bounds[0]) & (x[:, 2] < z_bounds[1]))
+    reach = config["opening_reach_m"]
+    inside = (
+        (s > face.s_range[0] - reach)
+        & (s < face.s_range[1] + reach)
+        & (x[:, 2] > z_bounds[0])
+        & (x[:, 2] < z_bounds[1])
+    )
     idx, s, x = idx[inside], s[inside], x[inside]
     D, tt = depth[idx], t[idx]
     margin = config["opening_margin_m"]
     valid = np.isfinite(D) & (D > 0)
-    surface = valid & (np.abs(D - tt) < margin)
+    z_seen = centre[2] + D * rays_w[idx, 2]
+    band = config["level_band_m"]
+    level = (z_seen < z_bounds[0] + band) | (z_seen > z_bounds[1] - band)
+    surface = valid & (np.abs(D - tt) < margin) & ~level
     behind = valid & (D - tt > margin)
-    glass = ~valid & (cos_inc[idx] > np.cos(np.radians(config["opening_max_incidence_deg"])))
+    glass = (
+        ~valid
+        & (cos_inc[idx] > np.cos(np.radians(config["opening_max_incidence_deg"])))
+        & (near[idx] > tt + margin)
+    )
     vote = surface | behind | glass
     face.votes.add(s[vote], x[vote, 2], (behind | glass)[vote])
 
 
+_STOP_SURFACE_SHARE = 0.25  # an opening grows upwards until this share of a row's cells is wall surface
+
+
+def _grow_up(surface: np.ndarray, z_top: int, rows: slice) -> int:
+    """First column at or above z_top whose cells in `rows` are wall surface (share ≥ _STOP_SURFACE_SHARE),
+    the grid's height when none is: the opening continues through cells no ray ever decided."""
+    share = surface[rows, z_top:].mean(axis=0)
+    stop = np.flatnonzero(share >= _STOP_SURFACE_SHARE)
+    return z_top + int(stop[0]) if len(stop) else surface.shape[1]
+
+
 def extract_openings(grid: VoteGrid, config: dict) -> list[OpeningBox]:
-    """Rectangles of the cleaned hole cells of a face's grid."""
+    """Rectangles of the cleaned hole cells of a face's grid. The camera often never sees the top of an
+    opening (a window's head above a low camera's field of view), so an opening extends upwards through
+    undecided cells until the first row of observed wall surface (or to the ceiling, `open_top`)."""
     if grid.counts.size == 0:
         return []
     surf, hole = grid.counts
     total = surf + hole
-    holes = ((total >= config["opening_min_votes"]) & (hole >= config["opening_hole_ratio"] * total))
+    decided = total >= config["opening_min_votes"]
+    holes = decided & (hole >= config["opening_hole_ratio"] * total)
+    surface = decided & ~holes
     mask = holes.astype(np.uint8)
     k = np.ones((3, 3), np.uint8)
     mask = cv2.morphologyEx(cv2.morphologyEx(mask, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
@@ -100,16 +163,19 @@ def extract_openings(grid: VoteGrid, config: dict) -> list[OpeningBox]:
     for i in range(1, n):
         # stats are (x, y, w, h) in the array's (column = z, row = s) layout
         z_i, s_i, z_n, s_n = stats[i, :4]
-        s0, z0 = (grid.origin + [s_i, z_i]) * c
-        s1, z1 = s0 + s_n * c, z0 + z_n * c
+        top = _grow_up(surface, z_i + z_n, slice(s_i, s_i + s_n))
+        s0, z0 = (grid.origin + np.array([s_i, z_i])) * c
+        s1, z1 = s0 + s_n * c, (grid.origin[1] + top) * c
         if s1 - s0 >= config["opening_min_width_m"] and z1 - z0 >= config["opening_min_height_m"]:
-            out.append(OpeningBox(float(s0), float(s1), float(z0), float(z1), int(hole[labels == i].sum())))
+            votes = int(hole[labels == i].sum())
+            out.append(OpeningBox(float(s0), float(s1), float(z0), float(z1), votes, top == surf.shape[1]))
     return out
 
 
 def classify(box: OpeningBox, floor: float, ceiling: float, config: dict) -> tuple[str, float, float]:
-    """Kind (door when it reaches the floor, window otherwise) and the z range, a door extended to the floor."""
-    z1 = min(box.z1, ceiling)
+    """Kind (door when it reaches the floor, else window) and the z range, a door extended to the floor and
+    an opening with nothing observed above it to the ceiling."""
+    z1 = ceiling if box.open_top else min(box.z1, ceiling)
     if box.z0 - floor < config["door_floor_tol_m"]:
         return "door", floor, z1
     return "window", box.z0, z1

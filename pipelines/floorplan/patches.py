@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipelines.core.plane_space import PlaneFit, azimuth_difference, fit_plane
+from pipelines.core.plane_space import PlaneFit, fit_plane_moments
 from pipelines.floorplan.wall_points import FramePoints
 
 
@@ -52,38 +52,46 @@ def _split_by_gaps(s: np.ndarray, gap: float) -> list[np.ndarray]:
     return np.split(order, cuts)
 
 
+def min_patch_points(fp: FramePoints, config: dict) -> int:
+    """Fewest inlier samples of a patch in this frame's sample grid."""
+    return max(int(config["min_patch_fraction"] * fp.wall.size), 20)
+
+
 def extract_patches(fp: FramePoints, R_world_cam: np.ndarray, config: dict, masked: bool) -> list[Patch]:
     """The frame's wall patches (see the module docstring); `masked` selects the mask-path size limits."""
     sel = fp.wall.ravel()
     P_c = fp.points_cam.reshape(-1, 3)[sel].astype(np.float64)
     N_g = fp.normals_grav.reshape(-1, 3)[sel].astype(np.float64)
-    min_pts = config["min_patch_points"]
+    min_pts = min_patch_points(fp, config)
     if len(P_c) < min_pts:
         return []
     P_g = P_c @ R_world_cam.T
     phi = np.arctan2(N_g[:, 1], N_g[:, 0])
     bin_az = np.radians(config["azimuth_bin_deg"])
-    n_bins = max(int(round(2 * np.pi / bin_az)), 8)
+    n_bins = max(round(2 * np.pi / bin_az), 8)
     hist = np.bincount(((phi + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins, minlength=n_bins)
     window = np.radians(config["azimuth_window_deg"])
     peaks = _peaks(hist.astype(float), min_pts / 4, max(int(window / bin_az), 1), circular=True)
     if not len(peaks):
         return []
     peak_phi = -np.pi + (peaks + 0.5) * (2 * np.pi / n_bins)
-    diff = np.abs(azimuth_difference(phi[:, None], peak_phi[None, :]))
-    nearest = np.argmin(diff, axis=1)
-    near = diff[np.arange(len(phi)), nearest] < window
+    # circular nearness as the cosine of the azimuth difference: no wrapping needed
+    cos = (
+        N_g[:, :2] @ np.stack([np.cos(peak_phi), np.sin(peak_phi)]) / np.hypot(N_g[:, 0], N_g[:, 1])[:, None]
+    )
+    nearest = np.argmax(cos, axis=1)
+    near = cos[np.arange(len(phi)), nearest] > np.cos(window)
     patches: list[Patch] = []
     for k, az in enumerate(peak_phi):
         idx = np.flatnonzero(near & (nearest == k))
         if len(idx) < min_pts:
             continue
-        patches += _offset_clusters(P_c[idx], P_g[idx], az, R_world_cam, config, masked)
+        patches += _offset_clusters(P_c[idx], P_g[idx], az, R_world_cam, config, masked, min_pts)
     return patches
 
 
 def _offset_clusters(
-    P_c: np.ndarray, P_g: np.ndarray, az: float, R: np.ndarray, config: dict, masked: bool
+    P_c: np.ndarray, P_g: np.ndarray, az: float, R: np.ndarray, config: dict, masked: bool, min_pts: int
 ) -> list[Patch]:
     """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece."""
     n_bar = np.array([np.cos(az), np.sin(az), 0.0])
@@ -92,37 +100,38 @@ def _offset_clusters(
     lo = d.min()
     hist = np.bincount(((d - lo) / step).astype(int)).astype(float)
     inlier = config["inlier_m"]
-    peaks = _peaks(hist, config["min_patch_points"] / 4, max(int(2 * inlier / step), 1), circular=False)
+    peaks = _peaks(hist, min_pts / 4, max(int(2 * inlier / step), 1), circular=False)
     u = np.array([-n_bar[1], n_bar[0], 0.0])
     out: list[Patch] = []
     for p in peaks:
         members = np.flatnonzero(np.abs(d - (lo + (p + 0.5) * step)) < 2 * inlier)
         for group in _split_by_gaps(P_g[members] @ u, config["split_gap_m"]):
-            patch = _fit_patch(P_c[members[group]], P_g[members[group]], R, config, masked)
+            patch = _fit_patch(P_c[members[group]], P_g[members[group]], R, config, masked, min_pts)
             if patch is not None:
                 out.append(patch)
     return out
 
 
-def _fit_patch(P_c: np.ndarray, P_g: np.ndarray, R: np.ndarray, config: dict, masked: bool) -> Patch | None:
+def _fit_patch(
+    P_c: np.ndarray, P_g: np.ndarray, R: np.ndarray, config: dict, masked: bool, min_pts: int
+) -> Patch | None:
     """Least-squares plane with one inlier pass; None when it is too small, too narrow or not vertical."""
-    min_pts = config["min_patch_points"]
     if len(P_c) < min_pts:
         return None
-    fit = fit_plane(P_c)
+    fit = fit_plane_moments(P_c)
     keep = np.abs(P_c @ fit.n - fit.d) < config["inlier_m"]
     if keep.sum() < min_pts:
         return None
     P_c, P_g = P_c[keep], P_g[keep]
-    fit = fit_plane(P_c)
-    if fit.sigma < config["fit_sigma_floor_m"]:
-        fit = fit_plane(P_c, noise_sigma=config["fit_sigma_floor_m"])
+    fit = fit_plane_moments(P_c)
+    floor = config["fit_sigma_floor_m"]
+    if fit.sigma < floor:  # the covariance scales with σ²: rescale instead of refitting
+        fit = PlaneFit(fit.n, fit.d, fit.cov * (floor / max(fit.sigma, 1e-12)) ** 2, floor, fit.n_points)
     n_w = R @ fit.n
     if abs(n_w[2]) > np.sin(np.radians(config["vertical_tol_deg"])):
         return None
     u = np.array([-n_w[1], n_w[0], 0.0]) / np.hypot(n_w[0], n_w[1])
-    s0, s1 = np.percentile(P_g @ u, [2, 98])
-    z0, z1 = np.percentile(P_g[:, 2], [2, 98])
+    (s0, z0), (s1, z1) = np.percentile(np.column_stack([P_g @ u, P_g[:, 2]]), [2, 98], axis=0)
     min_w = config["mask_min_width_m"] if masked else config["min_patch_width_m"]
     min_h = config["mask_min_height_m"] if masked else config["min_patch_height_m"]
     if s1 - s0 < min_w or z1 - z0 < min_h:

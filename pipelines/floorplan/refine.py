@@ -6,7 +6,8 @@
    of a wall meet at its centre, duplicate faces coincide.
 4. Endpoints snap to wall–wall intersections (back by at most `snap_m`, forward by at most `extend_m`).
 5. Walls are split where another wall ends on them (T-junctions), so every piece separates one pair of
-   spaces, as the wall graph of the rooms needs; pieces shorter than `min_wall_length_m` are dropped.
+   spaces, as the wall graph of the rooms needs; pieces shorter than `min_wall_length_m` are not
+   reported as walls (those between two junctions still close the rooms).
 6. Heights run from the floor to the ceiling; openings are attached to the piece they lie on, merged
    across the faces that saw them, and doors extended to the floor.
 7. Rooms are the polygons of the wall graph (shapely polygonize) larger than `min_room_area_m2`.
@@ -14,6 +15,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -116,10 +118,13 @@ def _try_merge(a: _Line, b: _Line, config: dict) -> _Line | None:
     if a.u @ b.u < 0:
         b = b.flipped()
     tol = config["merge_offset_m"]
-    if abs(a.nv @ b.point(0.5 * (b.t0 + b.t1)) - a.c) > tol or abs(b.nv @ a.point(0.5 * (a.t0 + a.t1)) - b.c) > tol:
+    if (
+        abs(a.nv @ b.point(0.5 * (b.t0 + b.t1)) - a.c) > tol
+        or abs(b.nv @ a.point(0.5 * (a.t0 + a.t1)) - b.c) > tol
+    ):
         return None
     bt = np.sort([a.u @ b.point(b.t0), a.u @ b.point(b.t1)])
-    if max(bt[0] - a.t1, a.t0 - bt[1]) > config["merge_offset_m"] * 4:
+    if max(bt[0] - a.t1, a.t0 - bt[1]) > config["bridge_gap_m"]:
         return None
     w = a.weight + b.weight
     u = a.u * a.weight + b.u * b.weight
@@ -184,8 +189,37 @@ def snap_endpoints(lines: list[_Line], config: dict) -> None:
         ln.t0, ln.t1 = min(t0, t1), max(t0, t1)
 
 
+def close_gaps(lines: list[_Line], config: dict) -> None:
+    """Extend a line (in place) to the ends of other lines that stop on its extension within `extend_m`:
+    a wall too short to be seen between a corner and a junction is bridged."""
+    ends = [(j, ln.point(t)) for j, ln in enumerate(lines) for t in (ln.t0, ln.t1)]
+    for i, ln in enumerate(lines):
+        for j, p in ends:
+            if j == i or abs(ln.nv @ p - ln.c) > _NODE_TOL_M:
+                continue
+            t = float(ln.u @ p)
+            if ln.t0 - config["extend_m"] <= t < ln.t0:
+                ln.t0 = t
+            elif ln.t1 < t <= ln.t1 + config["extend_m"]:
+                ln.t1 = t
+
+
+def _cluster(ts: np.ndarray, tol: float) -> list[float]:
+    """Sorted positions with runs closer than tol replaced by their mean (one junction seen twice)."""
+    out: list[list[float]] = []
+    for t in np.sort(ts):
+        if out and t - out[-1][-1] < tol:
+            out[-1].append(float(t))
+        else:
+            out.append([float(t)])
+    return [float(np.mean(g)) for g in out]
+
+
 def split_at_junctions(lines: list[_Line], config: dict) -> list[tuple[_Line, float, float]]:
-    """(line, t0, t1) pieces: each line cut where another line's endpoint lies on it."""
+    """(line, t0, t1) pieces: each line cut where another line's endpoint lies on it. Stubs shorter than
+    `min_wall_length_m` beyond a line's last junction are dropped; a short piece between two junctions is
+    kept (dropping it would disconnect the wall graph of the rooms), and build_floorplan leaves it out of
+    the walls."""
     min_len = config["min_wall_length_m"]
     ends = np.array([ln.point(t) for ln in lines for t in (ln.t0, ln.t1)]).reshape(-1, 2)
     owner = np.repeat(np.arange(len(lines)), 2)
@@ -193,11 +227,12 @@ def split_at_junctions(lines: list[_Line], config: dict) -> list[tuple[_Line, fl
     for i, ln in enumerate(lines):
         on = (np.abs(ends @ ln.nv - ln.c) < _NODE_TOL_M) & (owner != i)
         ts = ends[on] @ ln.u
-        cuts = np.sort(ts[(ts > ln.t0 + min_len) & (ts < ln.t1 - min_len)])
-        bounds = [ln.t0, *cuts.tolist(), ln.t1]
-        for t0, t1 in zip(bounds[:-1], bounds[1:], strict=True):
-            if t1 - t0 >= min_len:
-                pieces.append((ln, t0, t1))
+        bounds = [ln.t0, *np.unique(ts[(ts > ln.t0 + _NODE_TOL_M) & (ts < ln.t1 - _NODE_TOL_M)]), ln.t1]
+        if len(bounds) > 2 and bounds[1] - bounds[0] < min_len:
+            bounds.pop(0)
+        if len(bounds) > 2 and bounds[-1] - bounds[-2] < min_len:
+            bounds.pop()
+        pieces += [(ln, float(t0), float(t1)) for t0, t1 in itertools.pairwise(bounds)]
     return pieces
 
 
@@ -210,8 +245,9 @@ def _overlap(a: np.ndarray, t0: float, t1: float) -> float:
     return max(0.0, min(a[1], t1) - max(a[0], t0))
 
 
-def _piece_thickness(members: list[tuple[WallFace, Thickness]], ln: _Line, t0: float, t1: float,
-                     config: dict) -> Thickness:
+def _piece_thickness(
+    members: list[tuple[WallFace, Thickness]], ln: _Line, t0: float, t1: float, config: dict
+) -> Thickness:
     obs = [th for f, th in members if th.observed and _overlap(_face_interval(f, ln), t0, t1) > 0]
     if not obs:
         return Thickness(config["default_thickness_m"], float("nan"), False)
@@ -232,22 +268,36 @@ def _merge_intervals(items: list[tuple[str, float, float, float, float, int]]) -
     return out
 
 
-def build_floorplan(faces: list[WallFace], thickness: dict[int, Thickness],
-                    openings: dict[int, list[OpeningBox]], floor: float, ceiling: float,
-                    config: dict) -> FloorPlan:
+def build_floorplan(
+    faces: list[WallFace],
+    thickness: dict[int, Thickness],
+    openings: dict[int, list[OpeningBox]],
+    floor: float,
+    ceiling: float,
+    config: dict,
+) -> FloorPlan:
     """Steps 2–7 of the module docstring over the kept faces."""
     lines = merge_lines([_face_line(f, thickness[f.id]) for f in faces], config)
     snap_endpoints(lines, config)
+    close_gaps(lines, config)
     pieces = split_at_junctions(lines, config)
     walls: list[PlanWall] = []
-    n_open = 0
     for ln, t0, t1 in pieces:
-        overlaps = [(_overlap(_face_interval(f, ln), t0, t1), f.frames, k) for k, (f, _) in enumerate(ln.members)]
+        overlaps = [
+            (_overlap(_face_interval(f, ln), t0, t1), f.frames, k) for k, (f, _) in enumerate(ln.members)
+        ]
         best = max(overlaps)
         face = ln.members[best[2]][0]
-        wall = PlanWall(len(walls) + 1, ln.point(t0), ln.point(t1), floor, ceiling,
-                        _piece_thickness(ln.members, ln, t0, t1, config), face,
-                        int(sum(f.frames for f, _ in ln.members)))
+        wall = PlanWall(
+            0,
+            ln.point(t0),
+            ln.point(t1),
+            floor,
+            ceiling,
+            _piece_thickness(ln.members, ln, t0, t1, config),
+            face,
+            int(sum(f.frames for f, _ in ln.members)),
+        )
         items = []
         for f, _ in ln.members:
             for box in openings.get(f.id, []):
@@ -258,16 +308,42 @@ def build_floorplan(faces: list[WallFace], thickness: dict[int, Thickness],
                     kind, z0, z1 = classify(box, floor, ceiling, config)
                     items.append((kind, a0, a1, z0, z1, box.votes))
         for kind, a0, a1, z0, z1, votes in _merge_intervals(items):
-            n_open += 1
-            wall.openings.append(PlanOpening(n_open, wall.id, kind, ln.point(a0), ln.point(a1), z0, z1, votes))
+            wall.openings.append(PlanOpening(0, 0, kind, ln.point(a0), ln.point(a1), z0, z1, votes))
         walls.append(wall)
-    return FloorPlan(walls, room_polygons(walls, config), floor, ceiling)
+    rooms = room_polygons(walls, config)  # from every piece: short ones still connect the graph
+    walls = [w for w in walls if w.length >= config["min_wall_length_m"]]
+    for k, w in enumerate(walls, 1):
+        w.id = k
+        for o in w.openings:
+            o.wall = k
+    for k, o in enumerate((o for w in walls for o in w.openings), 1):
+        o.id = k
+    return FloorPlan(walls, rooms, floor, ceiling)
+
+
+def unify_vertices(walls: list[PlanWall], tol: float = _NODE_TOL_M) -> None:
+    """Give wall endpoints closer than tol one common position (in place), so the wall graph is connected
+    exactly where walls meet (corners and T-junctions computed separately differ by rounding)."""
+    if not walls:
+        return
+    pts = np.array([p for w in walls for p in (w.start, w.end)])
+    rep = np.arange(len(pts))
+    for i in range(len(pts)):
+        if rep[i] == i:
+            close = np.flatnonzero(
+                (np.linalg.norm(pts - pts[i], axis=1) < tol) & (rep == np.arange(len(pts)))
+            )
+            rep[close] = i
+    means = {r: pts[rep == r].mean(axis=0) for r in np.unique(rep)}
+    for i, w in enumerate(walls):
+        w.start, w.end = means[rep[2 * i]].copy(), means[rep[2 * i + 1]].copy()
 
 
 def room_polygons(walls: list[PlanWall], config: dict) -> list[PlanRoom]:
     """Bounded faces of the wall graph that are large and wide enough to be rooms."""
     if not walls:
         return []
+    unify_vertices(walls)
     graph = unary_union([LineString([w.start, w.end]) for w in walls])
     rooms = []
     for poly in polygonize(graph):

@@ -10,12 +10,12 @@ import numpy as np
 from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.floorplan.artifacts import write_artifacts
-from pipelines.floorplan.fusion import WallMap, observe
-from pipelines.floorplan.openings import VoteGrid, cast_votes, extract_openings
+from pipelines.floorplan.fusion import WallFace, WallMap, observe
+from pipelines.floorplan.openings import VoteGrid, cast_votes, extract_openings, nearest_around
 from pipelines.floorplan.patches import extract_patches
 from pipelines.floorplan.refine import FloorPlan, build_floorplan
 from pipelines.floorplan.thickness import face_thickness
-from pipelines.floorplan.wall_points import WallMasks, frame_points, grid_rays
+from pipelines.floorplan.wall_points import FramePoints, WallMasks, frame_points, grid_rays, stride_for
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Frame, Scan
@@ -26,6 +26,7 @@ _Z_BIN_M = 0.02
 _Z_LIMIT_M = 20.0
 _MIN_LEVEL_SAMPLES = 50  # floor/ceiling samples needed before their histogram mode is trusted
 _LEVEL_NORMAL_Z = 0.95
+_LEVEL_SHARE = 0.1  # a height level counts when it has this share of the strongest level's samples
 
 
 class FloorplanBuilder:
@@ -45,7 +46,7 @@ class FloorplanBuilder:
         self.observations = 0
         self.dropped = 0
 
-    def _tick(self, step: str, t0: float) -> float:
+    def tick(self, step: str, t0: float) -> float:
         t1 = time.perf_counter()
         self.timings[step] += t1 - t0
         return t1
@@ -58,9 +59,9 @@ class FloorplanBuilder:
         mask = None if self.masks is None else self.masks.mask(frame.frame, frame.depth.shape)
         fp = frame_points(frame.depth, self.camera, R, self.config, mask)
         self._levels(fp, T)
-        t = self._tick("wall_points", t)
+        t = self.tick("wall_points", t)
         patches = extract_patches(fp, R, self.config, masked=mask is not None)
-        t = self._tick("patches", t)
+        t = self.tick("patches", t)
         cov = frame.pose_cov if frame.pose_cov is not None else self.default_cov
         seen = {}
         for patch in patches:
@@ -73,38 +74,52 @@ class FloorplanBuilder:
                 face.votes = VoteGrid(self.config["opening_cell_m"])
             seen[face.id] = face
             self.observations += 1
-        t = self._tick("fusion", t)
+        seen = {k: f for k, f in seen.items() if k in self.map.faces}  # some were merged into others
+        t = self.tick("fusion", t)
         if seen:
-            s = self.config["stride"]
-            rays_w = grid_rays(self.camera, s).reshape(-1, 3) @ R.T.astype(np.float32)
-            depth = frame.depth[::s, ::s].ravel()
+            s = stride_for(self.camera, self.config)
+            rays = grid_rays(self.camera, s).reshape(-1, 3)
+            rays_w = rays @ R.T.astype(np.float32)
+            ray_norm = np.linalg.norm(rays, axis=1)  # rotation-invariant; the same for every face
+            depth = frame.depth[::s, ::s]
+            near = nearest_around(depth).ravel()
             for face in seen.values():
-                cast_votes(face, rays_w, T[:3, 3], depth, self._z_bounds(face), self.config)
-        self._tick("openings", t)
+                cast_votes(
+                    face, rays_w, ray_norm, T[:3, 3], depth.ravel(), near, self._z_bounds(face), self.config
+                )
+        self.tick("openings", t)
         self.frames += 1
 
-    def _levels(self, fp, T: np.ndarray) -> None:
+    def _levels(self, fp: FramePoints, T: np.ndarray) -> None:
         """Histogram the heights of floor-facing and ceiling-facing samples."""
         nz = fp.normals_grav[..., 2]
         z = fp.points_cam @ T[:3, :3][2].astype(np.float32) + T[2, 3]
-        for k, sel in enumerate((fp.normal_ok & (nz > _LEVEL_NORMAL_Z), fp.normal_ok & (nz < -_LEVEL_NORMAL_Z))):
+        for k, sel in enumerate(
+            (fp.normal_ok & (nz > _LEVEL_NORMAL_Z), fp.normal_ok & (nz < -_LEVEL_NORMAL_Z))
+        ):
             idx = ((z[sel] + _Z_LIMIT_M) / _Z_BIN_M).astype(int)
             idx = idx[(idx >= 0) & (idx < self.levels.shape[1])]
             self.levels[k] += np.bincount(idx, minlength=self.levels.shape[1])
 
     def floor_ceiling(self) -> tuple[float, float]:
-        """Floor and ceiling heights: modes of their histograms, else the walls' extent."""
+        """Floor and ceiling heights: the lowest floor-facing and the highest ceiling-facing level seen in
+        quantity (≥ _LEVEL_SHARE of the strongest one: worktops and tables lie above the floor, cabinet
+        bottoms below the ceiling, and in a kitchen they can outnumber it); without enough samples, the
+        walls' extent. The ceiling is never below the top of a wall."""
         faces = list(self.map.faces.values())
         z_lo = min((f.z_range[0] for f in faces), default=0.0)
         z_hi = max((f.z_range[1] for f in faces), default=2.5)
         out = []
         for k, fallback in ((0, z_lo), (1, z_hi)):
             h = self.levels[k]
-            out.append(float((np.argmax(h) + 0.5) * _Z_BIN_M - _Z_LIMIT_M) if h.sum() >= _MIN_LEVEL_SAMPLES
-                       else fallback)
-        return out[0], max(out[1], out[0] + 1.0)
+            if h.sum() < _MIN_LEVEL_SAMPLES:
+                out.append(fallback)
+                continue
+            strong = np.flatnonzero(h >= _LEVEL_SHARE * h.max())
+            out.append(float((strong[0 if k == 0 else -1] + 0.5) * _Z_BIN_M - _Z_LIMIT_M))
+        return out[0], max(out[1], z_hi, out[0] + 1.0)
 
-    def _z_bounds(self, face) -> tuple[float, float]:
+    def _z_bounds(self, face: WallFace) -> tuple[float, float]:
         if self.levels[0].sum() >= _MIN_LEVEL_SAMPLES and self.levels[1].sum() >= _MIN_LEVEL_SAMPLES:
             floor, ceiling = self.floor_ceiling()
             return floor + 0.02, ceiling - 0.02
@@ -118,16 +133,25 @@ class FloorplanBuilder:
         thickness = face_thickness(faces, self.config)
         openings = {f.id: extract_openings(f.votes, self.config) for f in faces if f.votes is not None}
         plan = build_floorplan(faces, thickness, openings, floor, ceiling, self.config)
-        self._tick("refine", t)
+        self.tick("refine", t)
         return plan
 
 
-def run(scan: Scan, out_dir, config: dict, progress: Progress | None = None, *, strict: bool = False,
-        force: bool = False) -> StageResult:
+def run(
+    scan: Scan,
+    out_dir,
+    config: dict,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+    force: bool = False,
+) -> StageResult:
     """Build the floor plan of `scan` into OUT/floorplan/ (skipped when up to date unless `force`)."""
     progress = progress or SilentProgress()
     if not scan.has_depth:
-        raise BadInputError(scan.root / FRAMES_PARQUET, "the floor plan needs depth images (column depth is empty)")
+        raise BadInputError(
+            scan.root / FRAMES_PARQUET, "the floor plan needs depth images (column depth is empty)"
+        )
     with StageOutput(out_dir, STAGE, config, inputs=[scan.root], force=force) as st:
         if st.up_to_date:
             return st.result
@@ -147,9 +171,10 @@ def run(scan: Scan, out_dir, config: dict, progress: Progress | None = None, *, 
         plan = builder.finish()
         t = time.perf_counter()
         write_artifacts(plan, st.dir)
-        builder._tick("write", t)
+        builder.tick("write", t)
         st.counts.update({
-            "frames": builder.frames, "skipped_frames": len(scan.skipped), "observations": builder.observations,
+            "frames": builder.frames, "skipped_frames": len(scan.skipped),
+            "observations": builder.observations,
             "dropped_observations": builder.dropped, "faces": len(builder.map.faces),
             "walls": len(plan.walls), "doors": sum(o.kind == "door" for o in plan.openings),
             "windows": sum(o.kind == "window" for o in plan.openings), "rooms": len(plan.rooms),

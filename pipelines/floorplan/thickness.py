@@ -1,10 +1,13 @@
 """Wall thickness from the two antiparallel faces of a wall (issue item 5).
 
 Two faces are paired when their normals are opposite within `parallel_tol_deg`, they overlap along the
-wall, and the wall between them, (d_A − n_A·c) + (d_B − n_B·c) at a point c of the overlap, is between
-`thickness_min_m` and `thickness_max_m`; its variance is propagated from both faces' PPS covariances
-(pipelines.core.plane_space.pps_depth_behind). A face paired more than once (a long face opposite two
-rooms) averages by inverse variance; an unpaired face keeps the default thickness, flagged unobserved.
+wall, and the wall between them, t = (d_A − n_A·c) + (d_B − n_B·c) at a point c of the overlap, is
+consistent with [`thickness_min_m`, `thickness_max_m`] within 3σ; its variance σ² is propagated from both
+faces' PPS covariances (pipelines.core.plane_space.pps_depth_behind). The estimate is the posterior of
+the thickness under a uniform prior on that interval: the mean and standard deviation of N(t, σ²)
+truncated to it (a 2 cm measurement of a wall known to be at least 4 cm thick says "about 4 cm", it is not
+thrown away). A face paired more than once (a long face opposite two rooms) averages by inverse
+variance; an unpaired face keeps the default thickness, flagged unobserved.
 """
 
 from __future__ import annotations
@@ -12,11 +15,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import truncnorm
 
 from pipelines.core.plane_space import azimuth_difference, pps_depth_behind
 from pipelines.floorplan.fusion import WallFace
 
 MIN_OVERLAP_M = 0.3
+PAIR_SIGMAS = 3.0  # a measured thickness this many σ outside [min, max] does not pair
 
 
 @dataclass
@@ -44,10 +49,12 @@ def pair_thickness(a: WallFace, b: WallFace, config: dict) -> tuple[float, float
     c -= n_a * (c @ n_a - a.mean[2])  # onto face a
     ta, va = pps_depth_behind(a.mean, a.cov, c)
     tb, vb = pps_depth_behind(b.mean, b.cov, c)
-    t = ta + tb
-    if not config["thickness_min_m"] <= t <= config["thickness_max_m"]:
+    t, sd = ta + tb, float(np.sqrt(va + vb))
+    lo_t, hi_t = config["thickness_min_m"], config["thickness_max_m"]
+    if not lo_t - PAIR_SIGMAS * sd <= t <= hi_t + PAIR_SIGMAS * sd:
         return None
-    return t, va + vb
+    post = truncnorm((lo_t - t) / sd, (hi_t - t) / sd, loc=t, scale=sd)
+    return float(post.mean()), float(post.var())
 
 
 def face_thickness(faces: list[WallFace], config: dict) -> dict[int, Thickness]:

@@ -69,18 +69,28 @@ class WallMasks:
             if img is None:
                 raise BadInputError(self.root / rel, "missing or unreadable wall mask")
             if img.shape != shape:
-                raise BadInputError(self.root / rel, f"mask is {img.shape[1]}×{img.shape[0]}, "
-                                    f"the camera is {shape[1]}×{shape[0]}")
+                raise BadInputError(
+                    self.root / rel,
+                    f"mask is {img.shape[1]}×{img.shape[0]}, the camera is {shape[1]}×{shape[0]}",
+                )
             out |= img > 0
         return out
 
 
+def stride_for(camera: PinholeCamera, config: dict) -> int:
+    """Pixel stride of the sample grid: the image width over `sample_width`, at least 1."""
+    return max(1, camera.width // config["sample_width"])
+
+
 def frame_points(
-    depth: np.ndarray, camera: PinholeCamera, R_world_cam: np.ndarray, config: dict,
+    depth: np.ndarray,
+    camera: PinholeCamera,
+    R_world_cam: np.ndarray,
+    config: dict,
     wall_mask: np.ndarray | None = None,
 ) -> FramePoints:
     """Back-project the stride grid, estimate normals and select the wall candidates."""
-    s = config["stride"]
+    s = stride_for(camera, config)
     d = depth[::s, ::s].astype(np.float32)
     d = np.where((d >= config["min_depth_m"]) & (d <= config["max_depth_m"]), d, np.nan)
     rays = grid_rays(camera, s)
@@ -103,4 +113,3 @@ def grid_rays(camera: PinholeCamera, stride: int) -> np.ndarray:
     if key not in _RAYS:
         _RAYS[key] = camera.rays()[::stride, ::stride].astype(np.float32)
     return _RAYS[key]
-

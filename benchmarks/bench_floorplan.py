@@ -1,0 +1,299 @@
+"""Sigma-FP floor plans: accuracy on synth presets × seeds, ablations, a dense baseline, speed, memory.
+
+Must-show table of issue 4. Scans come from `semmap synth` (pipelines.synth.generate); contenders that
+are timed or whose peak memory is reported run in a fresh subprocess each (peak RSS is per process).
+Accuracy scans are 160×120, where the stage's default sample grid (160 wide) is the full image, the same
+angular sampling as 640×480 at stride 4; speed is measured on a 640×480 scan.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from benchmarks.common import ROOT
+
+PRESETS = ("home3", "home-manhattan", "home-free")
+SEEDS = (0, 1, 2)
+FRAMES = int(os.environ.get("SEMMAP_BENCH_FP_FRAMES", 300))
+SPEED_FRAMES = int(os.environ.get("SEMMAP_BENCH_FP_SPEED_FRAMES", 100))
+ABLATIONS = {
+    "sigma-fp": [],
+    "exact-poses": ["pose_uncertainty=false"],
+    "equal-weights": ['weighting="equal"'],
+}
+TARGETS = {"walls.f1_50": 0.90, "doors.f1_50": 0.80, "windows.f1_50": 0.70, "rooms.f1": 0.90}
+
+
+def _synth(
+    out: Path, preset: str, seed: int, poses: str, frames: int, width: int = 160, height: int = 120
+) -> Path:
+    from pipelines.io.config import resolve_config
+    from pipelines.synth import generate
+    from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
+    from pipelines.synth.presets import SPEC
+
+    if not (out / "frames.parquet").exists():
+        cfg = resolve_config(
+            SPEC,
+            SYNTH_PRESETS,
+            preset,
+            overrides=[
+                f"seed={seed}",
+                f'poses="{poses}"',
+                f"frames={frames}",
+                f"width={width}",
+                f"height={height}",
+            ],
+        )
+        generate.run(out, cfg, overwrite=True)
+    return out
+
+
+def _child(*args: str) -> dict:
+    """Run `python -m benchmarks.bench_floorplan ARGS` and return its JSON line (with its peak RSS)."""
+    r = subprocess.run(
+        [sys.executable, "-m", "benchmarks.bench_floorplan", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if r.returncode != 0:
+        raise RuntimeError(f"child {args} failed:\n{r.stderr[-3000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+# --- child commands -------------------------------------------------------------------------------------
+
+
+def child_floorplan(scan: str, out: str, *sets: str) -> dict:
+    """The stage on one scan: its counts, timings and this process's peak RSS."""
+    from pipelines.floorplan import CONFIG, run
+    from pipelines.floorplan import PRESETS as FP_PRESETS
+    from pipelines.io.config import resolve_config
+    from pipelines.io.scan_reader import Scan
+
+    config = resolve_config(CONFIG, FP_PRESETS, overrides=list(sets))
+    base = _peak_rss_mb()
+    res = run(Scan.open(scan), Path(out), config, force=True)
+    return {
+        "counts": res.counts,
+        "timings_s": res.timings_s,
+        "peak_rss_mb": _peak_rss_mb(),
+        "rss_before_mb": base,
+    }
+
+
+def child_decode(scan: str) -> dict:
+    """The floor of every stage: decoding the depth of every frame with the same reader."""
+    from pipelines.io.scan_reader import Scan
+
+    s = Scan.open(scan)
+    t0 = time.perf_counter()
+    n = sum(1 for _ in s.iter_frames(rgb=False))
+    return {"frames": n, "time_s": time.perf_counter() - t0}
+
+
+def child_dense(scan: str, out: str) -> dict:
+    """Open3D detect_planar_patches on the fused 2 cm voxel cloud of all frames; vertical patches: walls."""
+    import open3d as o3d
+
+    from pipelines.io.scan_reader import Scan
+
+    base = _peak_rss_mb()
+    t0 = time.perf_counter()
+    s = Scan.open(scan)
+    cloud = o3d.geometry.PointCloud()
+    for f in s.iter_frames(rgb=False):
+        pts, _ = s.camera.depth_to_points(f.depth)
+        pts = pts[(pts[:, 2] > 0.3) & (pts[:, 2] < 4.5)]
+        cloud.points.extend(o3d.utility.Vector3dVector(pts @ f.T_world_cam[:3, :3].T + f.T_world_cam[:3, 3]))
+    cloud = cloud.voxel_down_sample(0.02)
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(30))
+    boxes = cloud.detect_planar_patches()
+    walls = []
+    for b in boxes:
+        R, ext, c = np.asarray(b.R), np.asarray(b.extent), np.asarray(b.center)
+        k = int(np.argmin(ext))
+        n = R[:, k]
+        if abs(n[2]) > np.sin(np.radians(10)):
+            continue
+        u = np.array([-n[1], n[0]]) / np.hypot(n[0], n[1])
+        corners = np.asarray(b.get_box_points())
+        along = (corners[:, :2] - c[:2]) @ u
+        walls.append(
+            {
+                "start": (c[:2] + u * along.min()).tolist(),
+                "end": (c[:2] + u * along.max()).tolist(),
+                "z0": float(corners[:, 2].min()),
+                "z1": float(corners[:, 2].max()),
+            }
+        )
+    elapsed = time.perf_counter() - t0
+    Path(out).write_text(json.dumps(walls))
+    return {
+        "time_s": elapsed,
+        "points": len(cloud.points),
+        "patches": len(boxes),
+        "walls": len(walls),
+        "peak_rss_mb": _peak_rss_mb(),
+        "rss_before_mb": base,
+    }
+
+
+# --- parent ------------------------------------------------------------------------------------------
+
+
+def _evaluate(pred: Path, gt: Path) -> dict:
+    from eval.floorplan import evaluate, load_ground_truth, load_prediction
+
+    return evaluate(load_prediction(pred), load_ground_truth(gt))
+
+
+def _dense_f1(walls_json: Path, gt: Path) -> float:
+    from eval.floorplan import Quad, load_ground_truth, quad_metrics
+
+    pred = [
+        Quad(np.asarray(w["start"]), np.asarray(w["end"]), w["z0"], w["z1"])
+        for w in json.loads(walls_json.read_text())
+    ]
+    return quad_metrics(pred, load_ground_truth(gt).walls)[0]["f1_50"]
+
+
+def _subset_scan(src: Path, dst: Path, n: int) -> Path:
+    """A scan folder of the first n frames of src, sharing its images through symlinks."""
+    dst.mkdir(parents=True, exist_ok=True)
+    (dst / "scan.json").write_text((src / "scan.json").read_text())
+    for d in ("rgb", "depth"):
+        if not (dst / d).exists():
+            (dst / d).symlink_to(src / d)
+    pq.write_table(pq.read_table(src / "frames.parquet").slice(0, n), dst / "frames.parquet")
+    return dst
+
+
+def _mean(rows: list[dict], key: str) -> float:
+    vals = [r[key] for r in rows if r.get(key) is not None and np.isfinite(r[key])]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def _flat(report: dict) -> dict:
+    from eval.report import flatten
+
+    return dict(flatten(report))
+
+
+def run() -> dict:
+    work = Path(os.environ.get("SEMMAP_BENCH_FP_DIR") or tempfile.mkdtemp(prefix="bench_floorplan_"))
+    result: dict = {"frames_per_scan": FRAMES, "resolution": "160x120"}
+    # 1. accuracy: 3 presets × 3 seeds, amcl-like, and the dense baseline on the same scans
+    rows, dense = [], []
+    for preset in PRESETS:
+        for seed in SEEDS:
+            scan = _synth(work / f"{preset}-{seed}-amcl", preset, seed, "amcl-like", FRAMES)
+            out = work / f"out-{preset}-{seed}-amcl"
+            ours = _child("floorplan", str(scan), str(out))
+            rep = _flat(_evaluate(out, scan))
+            rows.append({**rep, "time_s": ours["timings_s"]["total"], "peak_rss_mb": ours["peak_rss_mb"]})
+            d = _child("dense", str(scan), str(work / f"dense-{preset}-{seed}.json"))
+            dense.append({"f1_50": _dense_f1(work / f"dense-{preset}-{seed}.json", scan), **d})
+    keys = (
+        "walls.f1_25",
+        "walls.f1_50",
+        "doors.f1_50",
+        "windows.f1_50",
+        "rooms.f1",
+        "corners.f1",
+        "thickness_mae_m",
+        "nees_mean",
+        "nees_ratio",
+        "azimuth_error_deg",
+        "offset_error_m",
+    )
+    result["accuracy"] = {k: _mean(rows, k) for k in keys}
+    result["accuracy"]["min_walls_f1_50"] = float(min(r["walls.f1_50"] for r in rows))
+    result["accuracy_targets_met"] = {
+        **{k: result["accuracy"][k] >= v for k, v in TARGETS.items()},
+        "thickness_mae_m": result["accuracy"]["thickness_mae_m"] <= 0.03,
+        "nees_within_0.5_2x": 0.5 <= result["accuracy"]["nees_ratio"] <= 2.0,
+    }
+    result["per_scan_walls_f1_50"] = {
+        f"{p}-{s}": rows[i * 3 + j]["walls.f1_50"] for i, p in enumerate(PRESETS) for j, s in enumerate(SEEDS)
+    }
+    result["dense_baseline"] = {
+        "walls.f1_50": _mean(dense, "f1_50"),
+        "time_s": _mean(dense, "time_s"),
+        "peak_rss_mb": _mean(dense, "peak_rss_mb"),
+        "fused_points": _mean(dense, "points"),
+        "sigma_fp_walls.f1_50": result["accuracy"]["walls.f1_50"],
+        "sigma_fp_time_s": _mean(rows, "time_s"),
+        "sigma_fp_peak_rss_mb": _mean(rows, "peak_rss_mb"),
+    }
+    # 2. ablations on drifting poses (and amcl-like for reference)
+    abl: dict = {}
+    for poses in ("drifting", "amcl-like"):
+        for name, sets in ABLATIONS.items():
+            f1 = []
+            for preset in PRESETS:
+                scan = _synth(work / f"{preset}-0-{poses}", preset, 0, poses, FRAMES)
+                out = work / f"out-{preset}-0-{poses}-{name}"
+                _child("floorplan", str(scan), str(out), *sets)
+                f1.append(_evaluate(out, scan)["walls"]["f1_50"])
+            abl[f"{poses}.{name}.walls_f1_50"] = float(np.mean(f1))
+    abl["drifting.sigma_fp_beats_both"] = bool(
+        abl["drifting.sigma-fp.walls_f1_50"]
+        > max(abl["drifting.exact-poses.walls_f1_50"], abl["drifting.equal-weights.walls_f1_50"])
+    )
+    result["ablations"] = abl
+    # 3. speed at 640×480: the frame loop against the decode floor, with the per-step breakdown
+    scan = _synth(work / "speed-640", "home3", 0, "amcl-like", SPEED_FRAMES, 640, 480)
+    decode = _child("decode", str(scan))
+    ours = _child("floorplan", str(scan), str(work / "out-speed"))
+    c, t = ours["counts"], ours["timings_s"]
+    result["speed_640x480"] = {
+        "frames": c["frames"],
+        "fps": c["fps"],
+        "decode_only_fps": decode["frames"] / decode["time_s"],
+        "target_fps": 30.0,
+        "target_met": c["fps"] >= 30.0,
+        "ms_per_frame": {
+            k: 1000.0 * t[k] / c["frames"]
+            for k in ("decode_wait", "wall_points", "patches", "fusion", "openings")
+        },
+        "refine_s": t["refine"],
+        "write_s": t["write"],
+    }
+    # 4. memory flat in sequence length: first N/10 frames vs all N of the same scan
+    long = work / "home3-0-amcl"
+    short = _subset_scan(long, work / "home3-0-short", FRAMES // 10)
+    m_short = _child("floorplan", str(short), str(work / "out-mem-short"))
+    m_long = _child("floorplan", str(long), str(work / "out-mem-long"))
+    result["memory"] = {
+        "frames_short": FRAMES // 10,
+        "frames_long": FRAMES,
+        "peak_rss_short_mb": m_short["peak_rss_mb"],
+        "peak_rss_long_mb": m_long["peak_rss_mb"],
+        "ratio": m_long["peak_rss_mb"] / m_short["peak_rss_mb"],
+        "target_met": m_long["peak_rss_mb"] <= 1.2 * m_short["peak_rss_mb"],
+    }
+    return result
+
+
+if __name__ == "__main__":
+    cmd, *args = sys.argv[1:]
+    print(
+        json.dumps({"floorplan": child_floorplan, "decode": child_decode, "dense": child_dense}[cmd](*args))
+    )

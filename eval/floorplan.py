@@ -1,0 +1,333 @@
+"""`semmap eval floorplan`: floor plan metrics against gt/floorplan.json (keys: docs/floorplan.md).
+
+- Walls, doors and windows are vertical quads (a 2D segment and a z range). A prediction and a truth are
+  eligible when parallel within 5° and the prediction's midpoint lies within 0.2 m of the truth's line;
+  eligible pairs are matched one to one (Hungarian, maximizing IoU) and scored by the IoU of the two
+  rectangles in the truth's wall plane; precision, recall and F1 at IoU 0.25 and 0.5 (SpatialLM,
+  SceneScript). Doors match doors and windows windows.
+- Rooms: polygons matched one to one by IoU (> 0.5), precision/recall/F1; at matched rooms, corners
+  within 0.2 m (and their angles within 5°) are true positives (Structured3D / MonteFloor in metres).
+- Thickness MAE over matched walls whose thickness was observed (both faces seen), azimuth and offset
+  errors of matched walls, and the mean NEES of the walls' (φ, d) face estimates against the true face
+  (χ²₂: expected 2).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+from scipy.optimize import linear_sum_assignment
+from shapely.geometry import Polygon
+
+from pipelines.errors import BadInputError
+
+MAX_ANGLE_DEG = 5.0
+MAX_DIST_M = 0.2
+IOU_THRESHOLDS = (0.25, 0.5)
+ROOM_IOU = 0.5
+CORNER_DIST_M = 0.2
+CORNER_ANGLE_DEG = 5.0
+NEES_DOF = 2
+GT_FLOORPLAN = "gt/floorplan.json"
+
+
+@dataclass
+class Quad:
+    """A vertical rectangle: 2D segment start → end and z range; `kind` for openings; extra per element."""
+
+    start: np.ndarray
+    end: np.ndarray
+    z0: float
+    z1: float
+    kind: str = "wall"
+    thickness: float = float("nan")
+    thickness_observed: bool = True
+    pps: np.ndarray | None = None
+    pps_cov: np.ndarray | None = None
+
+    @property
+    def direction(self) -> np.ndarray:
+        d = self.end - self.start
+        return d / max(float(np.linalg.norm(d)), 1e-12)
+
+
+@dataclass
+class Plan:
+    walls: list[Quad]
+    openings: list[Quad]
+    rooms: list[np.ndarray]
+
+
+# --- loading -------------------------------------------------------------------------------------------
+
+
+def load_ground_truth(scan: Path) -> Plan:
+    """Walls, openings and rooms of gt/floorplan.json (the layout format, docs/ground-truth.md)."""
+    path = Path(scan) / GT_FLOORPLAN
+    try:
+        data = json.loads(path.read_text())
+        walls, openings = [], []
+        for w in data["walls"]:
+            a, b = np.asarray(w["start"], float), np.asarray(w["end"], float)
+            walls.append(Quad(a, b, 0.0, float(w["height"]), thickness=float(w["thickness"])))
+            u = (b - a) / np.linalg.norm(b - a)
+            for o in w.get("openings", []):
+                s0, s1 = o["along"]
+                openings.append(Quad(a + u * s0, a + u * s1, float(o["z"][0]), float(o["z"][1]), o["kind"]))
+        rooms = [np.asarray(r["polygon"], float) for r in data["rooms"]]
+    except FileNotFoundError:
+        raise BadInputError(path, "missing (the ground-truth scan needs gt/floorplan.json)") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise BadInputError(path, f"not a valid floor plan ({type(exc).__name__}: {exc})") from None
+    return Plan(walls, openings, rooms)
+
+
+def _read(path: Path, columns: list[str]) -> dict:
+    try:
+        return pq.read_table(path, columns=columns).to_pydict()
+    except FileNotFoundError:
+        raise BadInputError(path, "missing (is PRED a `semmap floorplan` output folder?)") from None
+    except Exception as exc:  # pyarrow raises several types for broken or foreign files
+        raise BadInputError(path, f"unreadable floor plan table ({str(exc).splitlines()[0]})") from None
+
+
+def load_prediction(pred: Path) -> Plan:
+    """walls/openings/rooms.parquet of a floorplan stage folder (PRED or PRED/floorplan)."""
+    pred = Path(pred)
+    d = pred / "floorplan" if (pred / "floorplan" / "walls.parquet").exists() else pred
+    w = _read(
+        d / "walls.parquet",
+        ["start", "end", "z_min", "z_max", "thickness_m", "thickness_observed", "pps", "pps_cov"],
+    )
+    walls = [
+        Quad(
+            np.asarray(s),
+            np.asarray(e),
+            z0,
+            z1,
+            thickness=t,
+            thickness_observed=bool(ob),
+            pps=np.asarray(p),
+            pps_cov=np.asarray(c).reshape(3, 3),
+        )
+        for s, e, z0, z1, t, ob, p, c in zip(*w.values(), strict=True)
+    ]
+    o = _read(d / "openings.parquet", ["start", "end", "z_min", "z_max", "kind"])
+    openings = [
+        Quad(np.asarray(s), np.asarray(e), z0, z1, k) for s, e, z0, z1, k in zip(*o.values(), strict=True)
+    ]
+    r = _read(d / "rooms.parquet", ["polygon"])
+    return Plan(walls, openings, [np.asarray(p, float) for p in r["polygon"]])
+
+
+# --- quads ---------------------------------------------------------------------------------------------
+
+
+def quad_eligible(
+    p: Quad, g: Quad, max_angle_deg: float = MAX_ANGLE_DEG, max_dist_m: float = MAX_DIST_M
+) -> bool:
+    """Parallel within max_angle (undirected) and p's midpoint within max_dist of g's line."""
+    cross = abs(p.direction[0] * g.direction[1] - p.direction[1] * g.direction[0])
+    if cross > np.sin(np.radians(max_angle_deg)):
+        return False
+    mid = 0.5 * (p.start + p.end) - g.start
+    return abs(mid[0] * g.direction[1] - mid[1] * g.direction[0]) <= max_dist_m
+
+
+def quad_iou(p: Quad, g: Quad) -> float:
+    """IoU of the two rectangles in g's wall plane (p projected onto it)."""
+    u = g.direction
+    a = np.sort([(p.start - g.start) @ u, (p.end - g.start) @ u])
+    b = (0.0, float(np.linalg.norm(g.end - g.start)))
+    w = max(0.0, min(a[1], b[1]) - max(a[0], b[0]))
+    h = max(0.0, min(p.z1, g.z1) - max(p.z0, g.z0))
+    inter = w * h
+    union = (a[1] - a[0]) * (p.z1 - p.z0) + (b[1] - b[0]) * (g.z1 - g.z0) - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+def match_quads(pred: list[Quad], gt: list[Quad]) -> list[tuple[int, int, float]]:
+    """One-to-one (pred, gt, IoU) matches of eligible pairs, maximizing the total IoU."""
+    if not pred or not gt:
+        return []
+    iou = np.zeros((len(pred), len(gt)))
+    for i, p in enumerate(pred):
+        for j, g in enumerate(gt):
+            if quad_eligible(p, g):
+                iou[i, j] = quad_iou(p, g)
+    rows, cols = linear_sum_assignment(-iou)
+    return [(int(i), int(j), float(iou[i, j])) for i, j in zip(rows, cols, strict=True) if iou[i, j] > 0]
+
+
+def prf(tp: int, n_pred: int, n_gt: int) -> dict[str, float]:
+    """Precision, recall, F1 (a metric with nothing to find and nothing found is 1)."""
+    p = tp / n_pred if n_pred else float(n_gt == 0)
+    r = tp / n_gt if n_gt else float(n_pred == 0)
+    return {"precision": p, "recall": r, "f1": 2 * p * r / (p + r) if p + r > 0 else 0.0}
+
+
+def quad_metrics(pred: list[Quad], gt: list[Quad]) -> tuple[dict, list[tuple[int, int, float]]]:
+    """n_pred, n_gt, IoU of matches, precision/recall/F1 at each IoU threshold."""
+    matches = match_quads(pred, gt)
+    out: dict = {
+        "n_pred": len(pred),
+        "n_gt": len(gt),
+        "iou_mean": float(np.mean([m[2] for m in matches])) if matches else 0.0,
+    }
+    for thr in IOU_THRESHOLDS:
+        tag = f"{round(thr * 100):d}"
+        s = prf(sum(m[2] >= thr for m in matches), len(pred), len(gt))
+        out.update({f"precision_{tag}": s["precision"], f"recall_{tag}": s["recall"], f"f1_{tag}": s["f1"]})
+    return out, matches
+
+
+# --- rooms ---------------------------------------------------------------------------------------------
+
+
+def _interior_angles(poly: np.ndarray) -> np.ndarray:
+    prev, nxt = np.roll(poly, 1, axis=0) - poly, np.roll(poly, -1, axis=0) - poly
+    cos = np.einsum("ij,ij->i", prev, nxt) / (np.linalg.norm(prev, axis=1) * np.linalg.norm(nxt, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def room_metrics(pred: list[np.ndarray], gt: list[np.ndarray]) -> dict:
+    """Room, corner and angle precision/recall/F1 (module docstring)."""
+    P = [Polygon(p).buffer(0) for p in pred]
+    G = [Polygon(g).buffer(0) for g in gt]
+    iou = np.zeros((len(P), len(G)))
+    for i, p in enumerate(P):
+        for j, g in enumerate(G):
+            inter = p.intersection(g).area
+            iou[i, j] = inter / (p.area + g.area - inter) if inter > 0 else 0.0
+    matches = []
+    if len(P) and len(G):
+        rows, cols = linear_sum_assignment(-iou)
+        matches = [(i, j) for i, j in zip(rows, cols, strict=True) if iou[i, j] > ROOM_IOU]
+    corner_tp = angle_tp = 0
+    for i, j in matches:
+        d = np.linalg.norm(pred[i][:, None, :] - gt[j][None, :, :], axis=2)
+        r, c = linear_sum_assignment(d)
+        ok = d[r, c] <= CORNER_DIST_M
+        corner_tp += int(ok.sum())
+        ang = np.abs(_interior_angles(pred[i])[r] - _interior_angles(gt[j])[c])
+        angle_tp += int((ok & (ang <= CORNER_ANGLE_DEG)).sum())
+    n_pc, n_gc = sum(len(p) for p in pred), sum(len(g) for g in gt)
+    rooms = {
+        "n_pred": len(P),
+        "n_gt": len(G),
+        **prf(len(matches), len(P), len(G)),
+        "iou_mean": float(np.mean([iou[i, j] for i, j in matches])) if matches else 0.0,
+    }
+    return {
+        "rooms": rooms,
+        "corners": {"n_pred": n_pc, "n_gt": n_gc, **prf(corner_tp, n_pc, n_gc)},
+        "angles": prf(angle_tp, n_pc, n_gc),
+    }
+
+
+# --- walls: thickness, pose errors, calibration ------------------------------------------------------
+
+
+def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, float]]) -> dict:
+    """Thickness MAE, azimuth/offset errors and (φ, d) NEES of the matched walls."""
+    th_obs, th_all, az, off, nees = [], [], [], [], []
+    for i, j, _ in matches:
+        p, g = pred[i], gt[j]
+        err = abs(p.thickness - g.thickness)
+        th_all.append(err)
+        if p.thickness_observed:
+            th_obs.append(err)
+        cross = p.direction[0] * g.direction[1] - p.direction[1] * g.direction[0]
+        az.append(np.degrees(np.arcsin(min(abs(cross), 1.0))))
+        n_p = np.array([-p.direction[1], p.direction[0]])
+        off.append(abs(n_p @ (0.5 * (g.start + g.end) - p.start)))
+        if p.pps is not None and p.pps_cov is not None:
+            n_face = np.array([np.cos(p.pps[1]), np.sin(p.pps[1])])
+            n_g = np.array([-g.direction[1], g.direction[0]])
+            n_g = n_g if n_g @ n_face >= 0 else -n_g
+            d_g = n_g @ g.start + g.thickness / 2
+            delta = np.array([np.angle(np.exp(1j * (p.pps[1] - np.arctan2(n_g[1], n_g[0])))), p.pps[2] - d_g])
+            S = p.pps_cov[1:, 1:]
+            if np.linalg.det(S) > 0:
+                nees.append(float(delta @ np.linalg.solve(S, delta)))
+
+    def mean(x: list) -> float:
+        return float(np.mean(x)) if x else float("nan")
+
+    return {
+        "thickness_mae_m": mean(th_obs),
+        "thickness_mae_all_m": mean(th_all),
+        "thickness_observed_fraction": len(th_obs) / len(th_all) if th_all else float("nan"),
+        "azimuth_error_deg": mean(az),
+        "offset_error_m": mean(off),
+        "nees_mean": mean(nees),
+        "nees_median": float(np.median(nees)) if nees else float("nan"),
+        "nees_expected": float(NEES_DOF),
+        "nees_ratio": mean(nees) / NEES_DOF,
+        "nees_count": len(nees),
+    }
+
+
+def evaluate(pred: Plan, gt: Plan) -> dict:
+    """The whole report (keys documented in docs/floorplan.md)."""
+    walls, matches = quad_metrics(pred.walls, gt.walls)
+    report: dict = {"walls": walls}
+    for kind in ("door", "window"):
+        report[f"{kind}s"] = quad_metrics(
+            [o for o in pred.openings if o.kind == kind], [o for o in gt.openings if o.kind == kind]
+        )[0]
+    report.update(room_metrics(pred.rooms, gt.rooms))
+    report.update(wall_errors(pred.walls, gt.walls, [m for m in matches if m[2] >= IOU_THRESHOLDS[0]]))
+    return report
+
+
+def plot_overlay(pred: Plan, gt: Plan):
+    """Top view of the prediction (colour) over the ground truth (grey): walls, openings, rooms."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 8))
+    ax = fig.add_subplot()
+    for g in gt.rooms:
+        ax.fill(*np.vstack([g, g[:1]]).T, color="#eeeeee", zorder=0)
+    for q in gt.walls:
+        ax.plot(
+            *np.stack([q.start, q.end]).T,
+            color="#999999",
+            lw=max(q.thickness * 40, 1.0),
+            zorder=1,
+            solid_capstyle="butt",
+        )
+    for q in gt.openings:
+        ax.plot(
+            *np.stack([q.start, q.end]).T,
+            color="#f5c08a" if q.kind == "door" else "#a9c8ff",
+            lw=6,
+            zorder=2,
+            solid_capstyle="butt",
+        )
+    for p in pred.rooms:
+        ax.plot(*np.vstack([p, p[:1]]).T, color="#2ca02c", lw=1.0, ls="--", zorder=3)
+    for q in pred.walls:
+        ax.plot(
+            *np.stack([q.start, q.end]).T,
+            color="#d62728" if q.thickness_observed else "#ff9896",
+            lw=1.6,
+            zorder=4,
+        )
+    for q in pred.openings:
+        ax.plot(
+            *np.stack([q.start, q.end]).T,
+            color="#8c4a00" if q.kind == "door" else "#0047b3",
+            lw=3,
+            zorder=5,
+            solid_capstyle="butt",
+        )
+    ax.set_aspect("equal")
+    ax.set_title("prediction (colour) over ground truth (grey)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return fig

@@ -1,0 +1,66 @@
+"""Writing an evaluation report into PRED/eval/TASK/: report.json, report.md and plots (generic: every
+`semmap eval` task uses it)."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+from matplotlib.figure import Figure
+
+REPORT_JSON, REPORT_MD = "report.json", "report.md"
+
+
+def flatten(report: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """Nested report keys as dotted (key, value) rows, e.g. ("walls.f1_50", 0.93)."""
+    rows: list[tuple[str, Any]] = []
+    for k, v in report.items():
+        if isinstance(v, Mapping):
+            rows += flatten(v, f"{prefix}{k}.")
+        else:
+            rows.append((f"{prefix}{k}", v))
+    return rows
+
+
+def _clean(value: Any) -> Any:
+    """NaN and infinities become null (JSON has no NaN)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Mapping):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    return value
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return "—" if v is None else str(v)
+
+
+def write_report(
+    out_dir: Path, task: str, report: Mapping[str, Any], figures: Mapping[str, Figure] = (), notes: str = ""
+) -> dict[str, Any]:
+    """Write report.json (the report, NaN as null), report.md (a key/value table) and one PNG per figure;
+    returns the cleaned report."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    clean = _clean(dict(report))
+    (out_dir / REPORT_JSON).write_text(json.dumps(clean, indent=2) + "\n")
+    lines = [f"# {task} evaluation", ""]
+    if notes:
+        lines += [notes, ""]
+    lines += ["| metric | value |", "|---|---|"]
+    lines += [f"| `{k}` | {_fmt(v)} |" for k, v in flatten(clean)]
+    for name in figures:
+        lines += ["", f"![{name}]({name}.png)"]
+    (out_dir / REPORT_MD).write_text("\n".join(lines) + "\n")
+    for name, fig in dict(figures).items():
+        fig.savefig(out_dir / f"{name}.png", dpi=110)
+    return clean

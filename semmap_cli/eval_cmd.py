@@ -1,0 +1,65 @@
+"""`semmap eval TASK PRED GT`: metric reports into PRED/eval/TASK/."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from eval.floorplan import evaluate, load_ground_truth, load_prediction, plot_overlay
+from eval.report import flatten, write_report
+from semmap_cli.ui import Ui, command
+
+
+@click.group("eval")
+def eval_group() -> None:
+    """Compare a stage's artifacts with a scan's ground truth; reports go to PRED/eval/TASK/.
+
+    \b
+    Example:
+      semmap eval floorplan out/home3 example_data/home3 --json
+    """
+
+
+@eval_group.command("floorplan")
+@click.argument("pred", type=click.Path(path_type=Path))
+@click.argument("gt", type=click.Path(path_type=Path))
+@command
+def eval_floorplan(pred: Path, gt: Path, ui: Ui) -> None:
+    """Score a `semmap floorplan` output (PRED: OUT or OUT/floorplan) against GT/gt/floorplan.json.
+
+    Walls, doors and windows: Hungarian matching of vertical quads (parallel within 5°, within 0.2 m),
+    precision/recall/F1 at IoU 0.25 and 0.5; rooms: IoU > 0.5, corners within 0.2 m and angles within
+    5°; thickness MAE, azimuth/offset errors and the wall NEES. Writes report.json, report.md and
+    overlay.png into PRED/eval/floorplan/. Keys: docs/floorplan.md.
+
+    \b
+    Example:
+      semmap eval floorplan out/home3 example_data/home3 --json
+    """
+    prediction, truth = load_prediction(pred), load_ground_truth(gt)
+    report = evaluate(prediction, truth)
+    root = pred.parent if pred.name == "floorplan" else pred
+    fig = plot_overlay(prediction, truth)
+    report = write_report(
+        root / "eval" / "floorplan",
+        "floorplan",
+        report,
+        {"overlay": fig},
+        notes=f"Prediction `{pred}` against ground truth `{gt}`.",
+    )
+    keys = (
+        "walls.f1_25",
+        "walls.f1_50",
+        "doors.f1_50",
+        "windows.f1_50",
+        "rooms.f1",
+        "corners.f1",
+        "thickness_mae_m",
+        "azimuth_error_deg",
+        "offset_error_m",
+        "nees_mean",
+    )
+    flat = dict(flatten(report))
+    ui.table(f"floor plan evaluation → {root / 'eval' / 'floorplan'}", [(k, flat.get(k)) for k in keys])
+    ui.print_json(report)

@@ -1,0 +1,75 @@
+"""`semmap floorplan SCAN OUT`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from pipelines.floorplan import CONFIG, PRESETS, run
+from pipelines.io.config import describe, resolve_config
+from pipelines.io.scan_reader import Scan
+from semmap_cli.ui import Ui, command
+
+
+@click.command(
+    "floorplan",
+    help=f"""Build a 3D floor plan with Sigma-FP: walls (with thickness and
+uncertainty), doors, windows and rooms, into OUT/floorplan/.
+
+Frames are streamed; robot-pose covariances (frames.parquet pose_cov) are propagated into every wall
+observation. Uses the `wall` masks of detections.parquet when present, else geometry only.
+
+\b
+Presets: {", ".join(PRESETS)}. Keys (--set key=value; see docs/floorplan.md):
+{describe(CONFIG)}
+
+\b
+Example:
+  semmap floorplan example_data/home3 out/home3
+  semmap eval floorplan out/home3 example_data/home3
+""",
+)
+@click.argument("scan", type=click.Path(path_type=Path))
+@click.argument("out", type=click.Path(path_type=Path))
+@click.option(
+    "--preset", type=click.Choice(sorted(PRESETS)), default=None, help="Named configuration preset."
+)
+@click.option(
+    "--config", "config_file", type=click.Path(path_type=Path), help="TOML file of configuration keys."
+)
+@click.option(
+    "--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one configuration key."
+)
+@click.option("--force", is_flag=True, help="Rebuild even when OUT/floorplan is up to date.")
+@click.option("--strict", is_flag=True, help="Fail on the first broken frame instead of skipping it.")
+@command
+def floorplan(
+    scan: Path,
+    out: Path,
+    preset: str | None,
+    config_file: Path | None,
+    overrides: tuple[str, ...],
+    force: bool,
+    strict: bool,
+    ui: Ui,
+) -> None:
+    config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
+    opened = Scan.open(scan)
+    result = run(opened, out, config, ui.progress(), strict=strict, force=force)
+    c, t = result.counts, result.timings_s
+    ui.table(
+        f"floor plan of {opened.meta.name} → {result.out_dir}"
+        + (" (up to date, skipped)" if result.skipped else ""),
+        [
+            ("frames", f"{c.get('frames')} ({c.get('skipped_frames', 0)} skipped)"),
+            ("walls", c.get("walls")),
+            ("doors / windows", f"{c.get('doors')} / {c.get('windows')}"),
+            ("rooms", c.get("rooms")),
+            ("wall pixels from", "wall masks" if c.get("wall_mask") else "geometry"),
+            ("floor / ceiling z (m)", f"{c.get('floor_z')} / {c.get('ceiling_z')}"),
+            ("frames/s", c.get("fps")),
+            ("time (s)", t.get("total")),
+        ],
+    )
+    ui.print_json(result.to_json())

@@ -1,0 +1,92 @@
+"""Association and fusion of wall observations: circular azimuth, bins with wrap-around, correlated poses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipelines.core.plane_space import pps_to_plane
+from pipelines.floorplan.fusion import Observation, WallMap
+from tests.unit.test_floorplan_patches import defaults
+
+
+def obs(
+    phi: float,
+    d: float,
+    t: float,
+    frame: int,
+    along: tuple[float, float] = (-1.0, 1.0),
+    fit_sd: float = 0.01,
+    pose_sd: float = 0.0,
+) -> Observation:
+    """A wall observation (θ = π/2, φ, d) with points on the plane between `along` (metres)."""
+    pps = np.array([np.pi / 2, phi, d])
+    n, _ = pps_to_plane(pps)
+    u = np.array([-n[1], n[0], 0.0])
+    s = np.linspace(*along, 50)
+    pts = n * d + s[:, None] * u + np.array([0.0, 0.0, 1.0])
+    cov_fit = np.diag([1e-4, np.radians(1.0) ** 2, fit_sd**2])
+    cov_pose = np.diag([0.0, 0.0, pose_sd**2]) + np.diag([1e-8, 1e-8, 0.0]) * (pose_sd > 0)
+    return Observation(pps, cov_fit, cov_pose, pts, t, frame)
+
+
+def test_a_wall_seen_at_plus_and_minus_180_degrees_stays_one_wall() -> None:
+    m = WallMap(defaults())
+    for k in range(20):
+        phi = np.pi - np.radians(0.5) if k % 2 else -np.pi + np.radians(0.5)
+        m.integrate(obs(phi, -2.0, float(k), k))
+    assert len(m.faces) == 1
+    face = next(iter(m.faces.values()))
+    assert abs(abs(face.mean[1]) - np.pi) < np.radians(0.3)
+    assert face.frames == 20
+
+
+def test_parallel_walls_and_opposite_faces_stay_apart() -> None:
+    m = WallMap(defaults())
+    for k in range(5):
+        m.integrate(obs(0.3, -2.0, float(k), k))
+        m.integrate(obs(0.3, -2.6, float(k), k))  # parallel, 60 cm further
+        m.integrate(obs(0.3 + np.pi, 2.1, float(k), k))  # the other face of the first wall
+        m.integrate(obs(0.3, -2.0, float(k), k, along=(5.0, 6.0)))  # coplanar, 4 m away along it
+    assert len(m.faces) == 4
+
+
+def test_fusion_shrinks_the_fit_part_but_keeps_a_correlated_pose_error() -> None:
+    indep = WallMap(defaults(pose_correlation_s=0.0))
+    corr = WallMap(defaults(pose_correlation_s=100.0))
+    for k in range(50):
+        for m in (indep, corr):
+            m.integrate(obs(1.0, -3.0, 0.1 * k, k, fit_sd=0.01, pose_sd=0.05))
+    sd_indep = np.sqrt(next(iter(indep.faces.values())).cov[2, 2])
+    sd_corr = np.sqrt(next(iter(corr.faces.values())).cov[2, 2])
+    assert sd_indep < 0.01  # ~ 0.051/√50
+    assert 0.049 < sd_corr < 0.052  # one shared pose error: √(0.05² + 0.01²/50)
+
+
+def test_candidates_come_from_neighbouring_bins_only() -> None:
+    m = WallMap(defaults())
+    for k, phi in enumerate(np.linspace(-np.pi, np.pi, 24, endpoint=False)):
+        m.integrate(obs(phi, -2.0, 0.0, k))
+    assert len(m.faces) == 24
+    near = m.candidates(np.array([np.pi / 2, np.pi, -2.0]))
+    assert 0 < len(near) <= 6
+
+
+def test_two_pieces_of_one_face_merge_once_they_grow_together() -> None:
+    m = WallMap(defaults())
+    m.integrate(obs(0.3, -2.0, 0.0, 0, along=(-3.0, -2.0)))
+    m.integrate(obs(0.3, -2.0, 10.0, 1, along=(0.0, 1.0)))  # 2 m further along: a second face
+    assert len(m.faces) == 2
+    m.integrate(obs(0.3, -2.0, 20.0, 2, along=(-1.9, -0.2)))  # fills the gap: both are one face
+    assert len(m.faces) == 1
+    face = next(iter(m.faces.values()))
+    assert face.frames == 3 and face.s_range[1] - face.s_range[0] > 3.9
+
+
+def test_a_short_piece_between_two_junctions_keeps_the_rooms_closed() -> None:
+    from pipelines.floorplan.refine import _Line, split_at_junctions
+
+    main = _Line(np.array([1.0, 0.0]), 0.0, 0.0, 4.0, 1.0, [])
+    a = _Line(np.array([0.0, 1.0]), -2.0, 0.0, 2.0, 1.0, [])  # x = 2, ends on the main line
+    b = _Line(np.array([0.0, 1.0]), -2.1, 0.0, 2.0, 1.0, [])  # x = 2.1, 10 cm further along
+    pieces = [(t0, t1) for ln, t0, t1 in split_at_junctions([main, a, b], defaults()) if ln is main]
+    assert pieces == [(0.0, 2.0), (2.0, 2.1), (2.1, 4.0)]
