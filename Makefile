@@ -23,7 +23,8 @@ system-deps:
 	  fi; \
 	fi
 
-$(STAMP): pyproject.toml
+# Reinstall when the project or its set of top-level packages changes (editable installs map packages once).
+$(STAMP): pyproject.toml $(wildcard */__init__.py)
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
