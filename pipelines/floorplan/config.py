@@ -91,6 +91,11 @@ CONFIG: dict[str, Param] = {
     "extend_m": Param(1.5, "an endpoint extends to a wall–wall intersection at most this far (m)"),
     "min_wall_length_m": Param(0.25, "shorter wall pieces are dropped (m)"),
     "min_room_area_m2": Param(1.5, "smaller polygons of the wall graph are not rooms (m²)"),
+    "room_bridge_m": Param(
+        3.0,
+        "the room graph (not the walls) closes a free wall end to a collinear wall within this gap, and to "
+        "another wall's end within `snap_m` (m)",
+    ),
 }
 
 PRESETS: dict[str, dict] = {

@@ -10,7 +10,10 @@
    reported as walls (those between two junctions still close the rooms).
 6. Heights run from the floor to the ceiling; openings are attached to the piece they lie on, merged
    across the faces that saw them, and doors extended to the floor.
-7. Rooms are the polygons of the wall graph (shapely polygonize) larger than `min_room_area_m2`.
+7. Rooms are the polygons of the wall graph (shapely polygonize) larger than `min_room_area_m2`. The
+   graph, not the reported walls, also closes free wall ends that observed walls bound: along the
+   wall's own line to a collinear wall (a stretch between two seen pieces, up to `room_bridge_m`), or
+   to another wall's end within `snap_m` (two faces' centrelines that stop short of each other).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import polygonize, unary_union
 
 from pipelines.floorplan.fusion import WallFace
@@ -204,17 +207,6 @@ def close_gaps(lines: list[_Line], config: dict) -> None:
                 ln.t1 = t
 
 
-def _cluster(ts: np.ndarray, tol: float) -> list[float]:
-    """Sorted positions with runs closer than tol replaced by their mean (one junction seen twice)."""
-    out: list[list[float]] = []
-    for t in np.sort(ts):
-        if out and t - out[-1][-1] < tol:
-            out[-1].append(float(t))
-        else:
-            out.append([float(t)])
-    return [float(np.mean(g)) for g in out]
-
-
 def split_at_junctions(lines: list[_Line], config: dict) -> list[tuple[_Line, float, float]]:
     """(line, t0, t1) pieces: each line cut where another line's endpoint lies on it. Stubs shorter than
     `min_wall_length_m` beyond a line's last junction are dropped; a short piece between two junctions is
@@ -339,12 +331,58 @@ def unify_vertices(walls: list[PlanWall], tol: float = _NODE_TOL_M) -> None:
         w.start, w.end = means[rep[2 * i]].copy(), means[rep[2 * i + 1]].copy()
 
 
+def _free_ends(segs: list[LineString]) -> list[tuple[int, int]]:
+    """(segment, end) of the endpoints that touch no other segment."""
+    out = []
+    for i, seg in enumerate(segs):
+        for end in (0, 1):
+            p = Point(seg.coords[-end])
+            if all(p.distance(o) > _NODE_TOL_M for j, o in enumerate(segs) if j != i):
+                out.append((i, end))
+    return out
+
+
+def room_connectors(walls: list[PlanWall], config: dict) -> list[LineString]:
+    """Graph-only segments that close free wall ends bounded by observed walls (module docstring, 7):
+    each free end joins the nearest wall end that is within `snap_m`, or ahead of it on its own line (a
+    collinear wall, within `merge_offset_m` across) within `room_bridge_m`; none that would cross a wall."""
+    segs = [LineString([w.start, w.end]) for w in walls]
+    sin_tol = np.sin(np.radians(config["parallel_tol_deg"]))
+    out: list[LineString] = []
+    for i, end in _free_ends(segs):
+        a = walls[i]
+        p, q = (a.end, a.start) if end else (a.start, a.end)
+        u = (p - q) / max(a.length, 1e-9)  # outwards from the free end
+        best, best_d = None, np.inf
+        for j, b in enumerate(walls):
+            if j == i:
+                continue
+            ub = (b.end - b.start) / max(b.length, 1e-9)
+            collinear = abs(u[0] * ub[1] - u[1] * ub[0]) <= sin_tol
+            for x in (b.start, b.end):
+                v = x - p
+                d = float(np.linalg.norm(v))
+                along, across = float(v @ u), abs(float(u[0] * v[1] - u[1] * v[0]))
+                ok = d <= config["snap_m"] or (
+                    collinear and across <= config["merge_offset_m"] and 0 < along <= config["room_bridge_m"]
+                )
+                if ok and _NODE_TOL_M < d < best_d:
+                    best, best_d = x, d
+        if best is None:
+            continue
+        link = LineString([p, best])
+        if not any(link.crosses(s) for s in segs):
+            out.append(link)
+    return out
+
+
 def room_polygons(walls: list[PlanWall], config: dict) -> list[PlanRoom]:
-    """Bounded faces of the wall graph that are large and wide enough to be rooms."""
+    """Bounded faces of the wall graph, closed by `room_connectors`, that are large and wide enough to be
+    rooms."""
     if not walls:
         return []
     unify_vertices(walls)
-    graph = unary_union([LineString([w.start, w.end]) for w in walls])
+    graph = unary_union([LineString([w.start, w.end]) for w in walls] + room_connectors(walls, config))
     rooms = []
     for poly in polygonize(graph):
         poly = Polygon(poly.exterior).simplify(0.01)
