@@ -21,6 +21,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from benchmarks.common import ROOT
+from eval.floorplan import HEADLINE_KEYS
 
 PRESETS = ("home3", "home-manhattan", "home-free")
 SEEDS = (0, 1, 2)
@@ -210,19 +211,7 @@ def run() -> dict:
             rows.append({**rep, "time_s": ours["timings_s"]["total"], "peak_rss_mb": ours["peak_rss_mb"]})
             d = _child("dense", str(scan), str(work / f"dense-{preset}-{seed}.json"))
             dense.append({"f1_50": _dense_f1(work / f"dense-{preset}-{seed}.json", scan), **d})
-    keys = (
-        "walls.f1_25",
-        "walls.f1_50",
-        "doors.f1_50",
-        "windows.f1_50",
-        "rooms.f1",
-        "corners.f1",
-        "thickness_mae_m",
-        "nees_mean",
-        "nees_ratio",
-        "azimuth_error_deg",
-        "offset_error_m",
-    )
+    keys = (*HEADLINE_KEYS, "nees_ratio")
     result["accuracy"] = {k: _mean(rows, k) for k in keys}
     result["accuracy"]["min_walls_f1_50"] = float(min(r["walls.f1_50"] for r in rows))
     result["accuracy_targets_met"] = {

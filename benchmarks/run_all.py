@@ -22,6 +22,7 @@ from rich.table import Table
 
 import benchmarks
 from benchmarks.common import ROOT, SkipBenchmarkError
+from eval.report import flatten
 
 RESULTS = ROOT / "benchmarks" / "results"
 
@@ -33,17 +34,6 @@ def discover() -> list[str]:
         for m in pkgutil.iter_modules(benchmarks.__path__)
         if m.name.startswith("bench_")
     )
-
-
-def flatten(data: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    """Nested dicts as dotted key/value rows."""
-    rows: list[tuple[str, Any]] = []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            rows += flatten(v, f"{prefix}{k}.")
-        else:
-            rows.append((f"{prefix}{k}", v))
-    return rows
 
 
 def render(name: str, result: dict[str, Any]) -> Table:

@@ -33,6 +33,19 @@ CORNER_DIST_M = 0.2
 CORNER_ANGLE_DEG = 5.0
 NEES_DOF = 2
 GT_FLOORPLAN = "gt/floorplan.json"
+# The report keys a summary table shows (the CLI's table, the benchmark's accuracy rows).
+HEADLINE_KEYS = (
+    "walls.f1_25",
+    "walls.f1_50",
+    "doors.f1_50",
+    "windows.f1_50",
+    "rooms.f1",
+    "corners.f1",
+    "thickness_mae_m",
+    "azimuth_error_deg",
+    "offset_error_m",
+    "nees_mean",
+)
 
 
 @dataclass

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from eval.floorplan import evaluate, load_ground_truth, load_prediction, plot_overlay
+from eval.floorplan import HEADLINE_KEYS, evaluate, load_ground_truth, load_prediction, plot_overlay
 from eval.report import flatten, write_report
 from semmap_cli.ui import Ui, command
 
@@ -48,18 +48,7 @@ def eval_floorplan(pred: Path, gt: Path, ui: Ui) -> None:
         {"overlay": fig},
         notes=f"Prediction `{pred}` against ground truth `{gt}`.",
     )
-    keys = (
-        "walls.f1_25",
-        "walls.f1_50",
-        "doors.f1_50",
-        "windows.f1_50",
-        "rooms.f1",
-        "corners.f1",
-        "thickness_mae_m",
-        "azimuth_error_deg",
-        "offset_error_m",
-        "nees_mean",
-    )
     flat = dict(flatten(report))
-    ui.table(f"floor plan evaluation → {root / 'eval' / 'floorplan'}", [(k, flat.get(k)) for k in keys])
+    rows = [(k, flat.get(k)) for k in HEADLINE_KEYS]
+    ui.table(f"floor plan evaluation → {root / 'eval' / 'floorplan'}", rows)
     ui.print_json(report)
