@@ -9,6 +9,7 @@ import click
 from pipelines.floorplan import CONFIG, PRESETS, run
 from pipelines.io.config import describe, resolve_config
 from pipelines.io.scan_reader import Scan
+from semmap_cli.options import config_options, strict_option
 from semmap_cli.ui import Ui, command
 
 
@@ -35,14 +36,9 @@ Example:
 @click.option(
     "--preset", type=click.Choice(sorted(PRESETS)), default=None, help="Named configuration preset."
 )
-@click.option(
-    "--config", "config_file", type=click.Path(path_type=Path), help="TOML file of configuration keys."
-)
-@click.option(
-    "--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one configuration key."
-)
+@config_options
 @click.option("--force", is_flag=True, help="Rebuild even when OUT/floorplan is up to date.")
-@click.option("--strict", is_flag=True, help="Fail on the first broken frame instead of skipping it.")
+@strict_option
 @command
 def floorplan(
     scan: Path,

@@ -13,6 +13,7 @@ from pipelines.io.config import resolve_config
 from pipelines.io.importers import IMPORTERS
 from pipelines.io.importers.common import ImportOptions
 from pipelines.io.importers.common import import_scan as run_import
+from semmap_cli.options import config_options, strict_option
 from semmap_cli.ui import Ui, command
 
 _FORMATS_HELP = "\n".join(f"  {name:<9} {m.SUMMARY}" for name, m in IMPORTERS.items())
@@ -65,9 +66,8 @@ Example:
     metavar="TRANS_M,ROT_DEG",
     help="Attach an isotropic pose covariance where the dataset has none.",
 )
-@click.option("--config", "config_file", type=click.Path(path_type=Path), help="TOML file of format keys.")
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one format key.")
-@click.option("--strict", is_flag=True, help="Fail on the first broken frame instead of skipping it.")
+@config_options
+@strict_option
 @click.option("--force", is_flag=True, help="Replace DST if it exists.")
 @command
 def import_scan(

@@ -9,6 +9,7 @@ import click
 
 from pipelines.io.config import describe, resolve_config
 from pipelines.synth.presets import DEFAULT_PRESET, DETECTORS, POSE_MODELS, PRESETS, SPEC
+from semmap_cli.options import config_options
 from semmap_cli.ui import Ui, command
 
 
@@ -42,8 +43,7 @@ Example:
 @click.option("--height", type=click.IntRange(min=8), help="Image height (px).")
 @click.option("--sessions", type=click.Choice(["1", "2"]), help="2: OUT/session1 and OUT/session2.")
 @click.option("--change", type=click.FloatRange(0, 1), help="Share of objects changed between sessions.")
-@click.option("--config", "config_file", type=click.Path(path_type=Path), help="TOML file of keys.")
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one key.")
+@config_options
 @click.option("--force", is_flag=True, help="Replace OUT if it exists.")
 @command
 def synth(

@@ -1,0 +1,26 @@
+"""Options several commands share, declared once so their names and help read the same everywhere."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import click
+
+F = Callable[..., Any]
+
+
+def config_options(fn: F) -> F:
+    """--config FILE.toml and --set KEY=VALUE (see docs/configuration.md)."""
+    fn = click.option(
+        "--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override one configuration key."
+    )(fn)
+    return click.option(
+        "--config", "config_file", type=click.Path(path_type=Path), help="TOML file of configuration keys."
+    )(fn)
+
+
+strict_option = click.option(
+    "--strict", is_flag=True, help="Fail on the first broken frame instead of skipping it."
+)
