@@ -176,6 +176,9 @@ def test_corrupt_frame_is_skipped_with_a_warning(tmp_path: Path) -> None:
     summary = json.loads(result.stdout)
     assert (summary["frames"], summary["skipped"]) == (FRAMES - 1, 1)
     assert summary["skipped_frames"] == [f"{BAD}: {bad}: unreadable or truncated image"]
+    assert (
+        json.loads((dst / "scan.json").read_text())["source"]["skipped_frames"] == summary["skipped_frames"]
+    )
     frames = pq.read_table(dst / FRAMES_PARQUET).column("frame").to_pylist()
     assert frames == [f for f in range(FRAMES) if f != BAD]
     assert run_cli("validate", dst).exit_code == 0

@@ -166,11 +166,13 @@ def import_scan(
             written += 1
         if written == 0:
             raise BadInputError(src.source.get("path"), "no valid frame to import")
+        # Recorded in scan.json too (the writer saves the metadata on a clean exit).
+        meta.source["skipped_frames"] = [f"{e.frame}: {e}" for e in skipped]
     progress.finish()
     return {
         "frames": written,
         "skipped": len(skipped),
-        "skipped_frames": [f"{e.frame}: {e}" for e in skipped],
+        "skipped_frames": meta.source["skipped_frames"],
         "so3_max_correction": max_correction,
         "up_method": up_method,
     }
