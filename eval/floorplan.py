@@ -307,40 +307,22 @@ def plot_overlay(pred: Plan, gt: Plan):
     for g in gt.rooms:
         ax.fill(*np.vstack([g, g[:1]]).T, color="#eeeeee", zorder=0)
     for q in gt.walls:
-        ax.plot(
-            *np.stack([q.start, q.end]).T,
-            color="#999999",
-            lw=max(q.thickness * 40, 1.0),
-            zorder=1,
-            solid_capstyle="butt",
-        )
+        _plot_quad(ax, q, "#999999", max(q.thickness * 40, 1.0), 1)
     for q in gt.openings:
-        ax.plot(
-            *np.stack([q.start, q.end]).T,
-            color="#f5c08a" if q.kind == "door" else "#a9c8ff",
-            lw=6,
-            zorder=2,
-            solid_capstyle="butt",
-        )
+        _plot_quad(ax, q, "#f5c08a" if q.kind == "door" else "#a9c8ff", 6, 2)
     for p in pred.rooms:
         ax.plot(*np.vstack([p, p[:1]]).T, color="#2ca02c", lw=1.0, ls="--", zorder=3)
     for q in pred.walls:
-        ax.plot(
-            *np.stack([q.start, q.end]).T,
-            color="#d62728" if q.thickness_observed else "#ff9896",
-            lw=1.6,
-            zorder=4,
-        )
+        _plot_quad(ax, q, "#d62728" if q.thickness_observed else "#ff9896", 1.6, 4, capstyle="projecting")
     for q in pred.openings:
-        ax.plot(
-            *np.stack([q.start, q.end]).T,
-            color="#8c4a00" if q.kind == "door" else "#0047b3",
-            lw=3,
-            zorder=5,
-            solid_capstyle="butt",
-        )
+        _plot_quad(ax, q, "#8c4a00" if q.kind == "door" else "#0047b3", 3, 5)
     ax.set_aspect("equal")
     ax.set_title("prediction (colour) over ground truth (grey)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     return fig
+
+
+def _plot_quad(ax, q: Quad, color: str, lw: float, zorder: int, capstyle: str = "butt") -> None:
+    """One wall or opening of the top view, as a thick segment from its start to its end."""
+    ax.plot(*np.stack([q.start, q.end]).T, color=color, lw=lw, zorder=zorder, solid_capstyle=capstyle)

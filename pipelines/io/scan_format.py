@@ -133,15 +133,7 @@ class ScanMeta:
         if not isinstance(cam, dict) or any(k not in cam for k in keys):
             raise BadInputError(path, f"camera must have the keys {', '.join(keys)}")
         try:
-            camera = PinholeCamera(
-                int(cam["width"]),
-                int(cam["height"]),
-                float(cam["fx"]),
-                float(cam["fy"]),
-                float(cam["cx"]),
-                float(cam["cy"]),
-                float(cam["depth_scale"]),
-            )
+            camera = PinholeCamera(int(cam["width"]), int(cam["height"]), *(float(cam[k]) for k in keys[2:]))
         except (TypeError, ValueError):
             raise BadInputError(path, "camera values must be numbers") from None
         problem = camera_problem(camera)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import sys
 from collections.abc import Callable
@@ -18,6 +17,7 @@ import pyarrow.parquet as pq
 from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.images import write_depth, write_rgb
+from pipelines.io.parallel import default_workers
 from pipelines.io.scan_format import FRAMES_PARQUET, FRAMES_SCHEMA, SCAN_JSON, ScanMeta, camera_problem
 
 
@@ -44,7 +44,7 @@ class ScanWriter:
         self.overwrite = overwrite
         self.link = link
         self.rgb_ext = rgb_ext
-        self.workers = workers or min(4, os.cpu_count() or 1)
+        self.workers = workers or default_workers()
         self.rows: list[dict] = []
         self._stack = ExitStack()
         self._futures: list[Future] = []

@@ -7,7 +7,6 @@ A format module only parses its dataset into a `SourceScan`; `import_scan` does 
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -19,10 +18,10 @@ import numpy as np
 from pipelines import __version__
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.gravity import alignment_to_z_up, up_from_horizontal_planes, up_prior_from_cameras
-from pipelines.core.se3 import project_to_so3, rotation_deviation, transform_points
+from pipelines.core.se3 import make_T, project_to_so3, rotation_deviation, transform_points
 from pipelines.errors import BadInputError, BrokenFrameError
-from pipelines.io.images import read_depth_raw, read_rgb
-from pipelines.io.parallel import bounded_map
+from pipelines.io.images import read_depth, read_depth_raw, read_rgb
+from pipelines.io.parallel import bounded_map, default_workers
 from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.io.stage import Progress, SilentProgress
@@ -119,7 +118,8 @@ def import_scan(
     if not frames:
         raise BadInputError(src.source.get("path"), "no frame has a valid pose")
     R_align, up_method = _z_up_alignment(src, frames)
-    B = np.kron(np.eye(2), R_align)
+    A = make_T(R_align, np.zeros(3))  # source world → z-up world
+    B = np.kron(np.eye(2), R_align)  # the same rotation on [δt, δφ]
     default_cov = None if options.pose_sigma is None else pose_sigma_covariance(*options.pose_sigma)
 
     source_info = {
@@ -134,7 +134,7 @@ def import_scan(
     meta = ScanMeta(name=src.name, camera=src.camera, source=source_info, labels=src.labels)
     written = 0
     progress.start(len(frames), f"importing {src.name}")
-    workers = min(4, os.cpu_count() or 1)
+    workers = default_workers()
     with (
         ScanWriter(dst, meta, overwrite=options.force, link=options.link) as writer,
         ThreadPoolExecutor(workers) as pool,
@@ -148,15 +148,12 @@ def import_scan(
                 skip(result)
                 continue
             rgb, depth = result
-            T = np.eye(4)
-            T[:3, :3] = R_align @ f.T_world_cam[:3, :3]
-            T[:3, 3] = R_align @ f.T_world_cam[:3, 3]
             cov = default_cov if f.pose_cov is None else B @ f.pose_cov @ B.T
             keep_depth = f.depth is not None and src.depth_transform is None
             writer.add_frame(
                 f.frame,
                 f.timestamp,
-                T,
+                A @ f.T_world_cam,
                 rgb=rgb if src.rgb_transform else None,
                 rgb_src=None if src.rgb_transform else f.rgb,
                 depth_m=None if keep_depth else depth,
@@ -240,9 +237,9 @@ def _sample_world_points(src: SourceScan, frames: list[SourceFrame]) -> np.ndarr
 
 
 def _depth_metres(src: SourceScan, f: SourceFrame) -> np.ndarray:
-    raw = read_depth_raw(f.depth, None if src.depth_transform else (src.camera.width, src.camera.height))
     if src.depth_transform is None:
-        return raw.astype(np.float32) / np.float32(src.camera.depth_scale)
+        return read_depth(f.depth, src.camera.depth_scale, (src.camera.width, src.camera.height))
+    raw = read_depth_raw(f.depth)
     try:
         return src.depth_transform(raw)
     except BadInputError as exc:  # a transform sees only the array: name its file here
