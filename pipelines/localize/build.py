@@ -1,5 +1,6 @@
 """The `localize_map` stage (`semmap localize build-map SCAN MAP`): keyframes with keypoints and their
-descriptors, 3D map points lifted from depth, a plane per map point, VLAD vectors for retrieval.
+descriptors, 3D map points lifted from depth (or, for a scan without depth, triangulated between
+keyframes: triangulate.py), a plane per map point, VLAD vectors for retrieval.
 
 Frames are streamed: per keyframe only its keypoints, descriptors and points are kept."""
 
@@ -19,10 +20,18 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
-from pipelines.localize.features import Keypoints, detect_and_describe, unit
+from pipelines.localize.features import (
+    Keypoints,
+    describe,
+    detect,
+    detect_and_describe,
+    query_detectors,
+    unit,
+)
 from pipelines.localize.mapdata import STAGE, LocalMap, write_map
 from pipelines.localize.planes import segment_planes, wall_planes
 from pipelines.localize.retrieval import train_vocabulary, vlad
+from pipelines.localize.triangulate import triangulate
 
 FLOORPLAN_WALLS = Path("floorplan") / "walls.parquet"
 
@@ -77,12 +86,14 @@ def run(
     map_root = Path(map_root)
     if not scan.has_rgb:
         raise BadInputError(scan.root / FRAMES_PARQUET, "the map needs colour images (column rgb is empty)")
-    if not scan.has_depth:
+    source = config["points"] if config["points"] != "auto" else "depth" if scan.has_depth else "triangulate"
+    if source == "depth" and not scan.has_depth:
         raise BadInputError(
             scan.root / FRAMES_PARQUET,
-            "the map needs depth images to place its points (column depth is empty; triangulation of "
-            "depth-less scans is not implemented)",
+            "the map needs depth images to place its points with points = 'depth' (column depth is "
+            "empty; points = 'triangulate' or 'auto' triangulates them)",
         )
+    lifted = source == "depth"
     rows = select_frames(scan, config["frame_stride"], config["frame_offset"])
     walls_path = map_root / FLOORPLAN_WALLS
     use_walls = config["planes"] == "auto" and walls_path.is_file()
@@ -91,25 +102,31 @@ def run(
         if st.up_to_date:
             return st.result
         timings: dict[str, float] = defaultdict(float)
-        kf_frame, kf_pose, descs, pts = [], [], [], []
+        kf_frame, kf_pose, kf_kps, descs, pts = [], [], [], [], []
         progress.start(len(rows), "map keyframes")
         t_loop = time.perf_counter()
-        for frame in scan.iter_frames(indices=rows, strict=strict, on_skip=lambda e: progress.warn(str(e))):
+        frames = scan.iter_frames(
+            indices=rows, depth=lifted, strict=strict, on_skip=lambda e: progress.warn(str(e))
+        )
+        for frame in frames:
             t = time.perf_counter()
-            if frame.rgb is None or frame.depth is None:
+            if frame.rgb is None or (lifted and frame.depth is None):
                 progress.advance()
                 continue
             gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
             kps, desc = detect_and_describe(gray, config["detector"], config["max_keypoints"])
             t1 = time.perf_counter()
             timings["features"] += t1 - t
-            keep, xyz = lift_keypoints(kps.xy, frame.depth, scan.camera, frame.T_world_cam, config)
-            timings["lift"] += time.perf_counter() - t1
             k = len(kf_frame)
             kf_frame.append(frame.frame)
             kf_pose.append(frame.T_world_cam)
             descs.append(desc)  # every keypoint describes the keyframe for retrieval
-            pts.append((k, kps.subset(keep), xyz, desc[keep]))
+            if lifted:
+                keep, xyz = lift_keypoints(kps.xy, frame.depth, scan.camera, frame.T_world_cam, config)
+                pts.append((k, kps.subset(keep), xyz, desc[keep]))
+                timings["lift"] += time.perf_counter() - t1
+            else:
+                kf_kps.append(kps)  # placed once every keyframe is in (triangulation)
             progress.advance()
         progress.finish()
         loop_s = time.perf_counter() - t_loop
@@ -117,6 +134,25 @@ def run(
             raise BadInputError(
                 scan.root / FRAMES_PARQUET, "no usable keyframe (every selected frame was broken)"
             )
+        tri_counts: dict[str, int | float] = {}
+        if not lifted:
+            t = time.perf_counter()
+            tri = triangulate(
+                scan.camera, np.stack(kf_pose), [k.xy for k in kf_kps],
+                [unit(d, config["detector"]) for d in descs], config,
+            )  # fmt: skip
+            timings["triangulate"] = time.perf_counter() - t
+            tri_counts = tri.counts
+            pieces = zip(kf_kps, descs, tri.keep, tri.xyz, strict=True)
+            pts = [(k, kps.subset(i), xyz, d[i]) for k, (kps, d, i, xyz) in enumerate(pieces)]
+            n = sum(len(x) for x in tri.xyz)
+            if n < config["triangulate_min_points"]:
+                raise BadInputError(
+                    scan.root / FRAMES_PARQUET,
+                    f"only {n} map points could be triangulated from {len(kf_frame)} keyframes "
+                    f"(triangulate_min_points = {config['triangulate_min_points']}): the keyframes do not "
+                    "overlap enough, or the scan needs depth images",
+                )
         m = _assemble(scan.camera, config, kf_frame, kf_pose, pts)
         t = time.perf_counter()
         label, planes = [], []
@@ -136,6 +172,10 @@ def run(
         m.vocabulary = train_vocabulary(all_unit, config["vocabulary_words"], config["vocabulary_sample"])
         m.kf_vlad = np.stack([vlad(unit(d, m.descriptor), m.vocabulary) for d in descs])
         timings["vocabulary"] = time.perf_counter() - t
+        if config["query_vlads"]:
+            t = time.perf_counter()
+            m.kf_vlad_query = query_vlads(scan, m, config)
+            timings["query_vlads"] = time.perf_counter() - t
         t = time.perf_counter()
         write_map(m, st.dir, config["colmap_export"])
         timings["write"] = time.perf_counter() - t
@@ -143,13 +183,28 @@ def run(
             "keyframes": len(kf_frame), "skipped_frames": len(scan.skipped), "points": len(m.pt_xyz),
             "points_on_planes": int((m.pt_plane >= 0).sum()), "planes": len(m.planes),
             "wall_planes": sum(p.source == "floorplan" for p in m.planes),
-            "detector": m.detector, "descriptor": m.descriptor,
+            "points_source": source, **tri_counts, "detector": m.detector, "descriptor": m.descriptor,
             "fps": round(len(kf_frame) / max(loop_s, 1e-9), 2),
         })  # fmt: skip
         st.timings_s.update({k: round(v, 4) for k, v in timings.items()})
         st.timings_s["frame_loop"] = round(loop_s, 4)
         st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped)
     return st.result
+
+
+def query_vlads(scan: Scan, m: LocalMap, config: dict) -> dict[str, np.ndarray]:
+    """Per other detector (features.query_detectors), each keyframe's VLAD from that detector's
+    keypoints described with the map's descriptor, as a query does: a query is ranked against keyframe
+    vectors made the same way, since another detector's keypoints give a different mix of words (a
+    second pass over the keyframe images once the vocabulary exists)."""
+    out: dict[str, list[np.ndarray]] = {d: [] for d in query_detectors(m.descriptor)}
+    rows = np.flatnonzero(np.isin(scan.frame_ids, m.kf_frame)).tolist()
+    for frame in scan.iter_frames(indices=rows, depth=False):
+        gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+        for detector, vectors in out.items():
+            _, desc = describe(gray, detect(gray, detector, config["max_keypoints"]), m.descriptor)
+            vectors.append(vlad(unit(desc, m.descriptor), m.vocabulary))
+    return {name: np.stack(v) for name, v in out.items()}
 
 
 def _assemble(

@@ -19,20 +19,59 @@ BUILD_CONFIG: dict[str, Param] = {
         "sift", "keypoint detector of the map; the descriptor is the detector's own", DETECTORS
     ),
     "max_keypoints": Param(2000, "strongest keypoints kept per keyframe"),
-    "min_depth_m": Param(0.3, "nearest depth lifted to a map point (m)"),
-    "max_depth_m": Param(6.0, "farthest depth lifted to a map point (m)"),
+    "points": Param(
+        "auto",
+        "how map points get their 3D position: depth (lifted from the depth images), triangulate "
+        "(matched between keyframes and triangulated with the known poses), auto: depth when the scan "
+        "has depth images, else triangulate",
+        ("auto", "depth", "triangulate"),
+    ),
+    "min_depth_m": Param(
+        0.3,
+        "nearest depth of a map point (lifted or triangulated) or of a lifted query keypoint (m)",
+    ),
+    "max_depth_m": Param(6.0, "farthest depth of a map point or of a lifted query keypoint (m)"),
     "depth_edge_m": Param(
-        0.05, "a keypoint whose 3×3 depth neighbourhood spans more than this (m) is on an edge: no point"
+        0.05, "a keypoint whose 3×3 depth neighbourhood spans more than this (m) is on an edge: not lifted"
+    ),
+    "triangulate_neighbours": Param(
+        6, "triangulation: each keyframe is matched with this many keyframes that look at the same place"
+    ),
+    "triangulate_view_angle_deg": Param(
+        45.0, "triangulation: a neighbour's optical axis is within this angle of the keyframe's (deg)"
+    ),
+    "triangulate_look_at_m": Param(
+        2.0, "triangulation: neighbours are nearest by the points this far ahead of the cameras (m)"
+    ),
+    "triangulate_ratio": Param(0.8, "triangulation: Lowe's ratio of the keypoint matches between keyframes"),
+    "triangulate_epipolar_px": Param(
+        4.0, "triangulation: largest Sampson distance of a match to the poses' epipolar geometry (px)"
+    ),
+    "triangulate_min_angle_deg": Param(
+        2.0, "triangulation: smallest angle between the widest pair of rays of a point (deg)"
+    ),
+    "triangulate_max_error_px": Param(
+        4.0, "triangulation: largest reprojection error of a point in each keyframe that keeps it (px)"
+    ),
+    "triangulate_min_points": Param(
+        100, "triangulation: fewer map points than this and the scan is refused (keyframes do not overlap)"
     ),
     "vocabulary_words": Param(64, "VLAD vocabulary size (k-means over the map descriptors)"),
     "vocabulary_sample": Param(50000, "descriptors sampled to train the vocabulary"),
+    "query_vlads": Param(
+        True,
+        "also a VLAD vector per keyframe for each other detector's keypoints described with the map's "
+        "descriptor: queries of that detector are retrieved against those",
+    ),
     "planes": Param(
         "auto",
         "auto: floor-plan walls (MAP/floorplan/walls.parquet) when present, then Open3D segmentation of "
         "the remaining points; segment: segmentation only",
         ("auto", "segment"),
     ),
-    "plane_distance_m": Param(0.02, "a map point belongs to a plane within this distance (m)"),
+    "plane_distance_m": Param(
+        0.02, "a map point (or lifted query keypoint) belongs to a plane within this distance (m)"
+    ),
     "wall_margin_m": Param(0.1, "a point belongs to a floor-plan wall within this margin of its extent (m)"),
     "max_planes": Param(40, "most planes segmented from the map points"),
     "min_plane_points": Param(150, "fewest map points of a segmented plane"),
@@ -41,6 +80,9 @@ BUILD_CONFIG: dict[str, Param] = {
     ),
     "colmap_export": Param(True, "also write the map as a COLMAP binary model (MAP/localize_map/colmap/)"),
 }
+
+# how query keypoints are lifted with the query's depth and grouped into planes: the map's rules
+_QUERY_DEPTH_KEYS = ("min_depth_m", "max_depth_m", "depth_edge_m", "plane_distance_m", "plane_cluster_m")
 
 QUERY_CONFIG: dict[str, Param] = {
     **_FRAMES,
@@ -57,7 +99,14 @@ QUERY_CONFIG: dict[str, Param] = {
     "min_inlier_ratio": Param(
         0.15, "a smaller share of pose inliers among the correspondences: not localized"
     ),
-    "pnp_max_error_px": Param(8.0, "RANSAC reprojection threshold of the absolute pose (px)"),
+    "pnp_max_error_px": Param(
+        8.0,
+        "RANSAC reprojection threshold of the absolute pose (px) for query keypoints of another detector "
+        "than the map's (they sit a few pixels from the map's keypoints)",
+    ),
+    "pnp_same_detector_error_px": Param(
+        2.0, "the same threshold for query keypoints of the map's own detector (px)"
+    ),
     # CoplaMatch
     "plane_min_points": Param(12, "CoplaMatch: a keyframe's plane needs this many map points"),
     "seed_ratio": Param(
@@ -75,11 +124,21 @@ QUERY_CONFIG: dict[str, Param] = {
     "min_seed_support": Param(
         8, "CoplaMatch: the pose must agree with this many ratio-test matches, else not localized"
     ),
+    "query_planes": Param(
+        "auto",
+        "CoplaMatch: depth: planes segmented from the query's depth (each map plane is paired with the "
+        "query planes its matches fall in); homography: each plane hypothesis claims its own query "
+        "region; auto: depth when the queries have depth images",
+        ("auto", "depth", "homography"),
+    ),
+    "query_max_planes": Param(12, "CoplaMatch: most planes segmented from a query's depth"),
+    "query_min_plane_points": Param(20, "CoplaMatch: fewest query keypoints of a query plane"),
+    **{k: BUILD_CONFIG[k] for k in _QUERY_DEPTH_KEYS},
 }
 
 BUILD_PRESETS: dict[str, dict] = {
     "default": {},
-    "fast": {"max_keypoints": 1000, "vocabulary_words": 32, "colmap_export": False},
+    "fast": {"max_keypoints": 1000, "vocabulary_words": 32, "colmap_export": False, "query_vlads": False},
 }
 
 QUERY_PRESETS: dict[str, dict] = {

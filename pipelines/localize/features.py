@@ -5,11 +5,16 @@ described with the map's descriptor at those keypoints. OpenCV's SIFT reads a ke
 octave and layer from `KeyPoint.octave`; a foreign keypoint (ORB, AKAZE, BRISK) gets the octave and
 layer that SIFT itself would give a keypoint of its size, so the descriptor is computed on the right
 blur level with a window of the keypoint's own size ("literal" keypoints). Detectors write a
-keypoint's scale in their own unit: ORB's `size` is its 31-pixel patch diameter at pyramid scale 1,
-SIFT's is 2σ₀ = 3.2 pixels at scale 1 (`SIZE_AT_SCALE_1`), so an ORB keypoint of size 31·1.2^l is
-described by SIFT at 3.2·1.2^l: the scale ORB gave it, in SIFT's unit (a constant of the two
-definitions, no look at the image). Detectors whose unit is SIFT's (AKAZE, 2σ) or not known are not
-converted. `adapt_keypoints` also
+keypoint's scale in their own unit and its angle from their own reference direction, so both are
+first converted into the descriptor's convention — constants of the two definitions, no look at the
+image. Sizes (`SIZE_AT_SCALE_1`): ORB's `size` is its 31-pixel patch diameter at pyramid scale 1,
+BRISK's its 12-pixel sampling-pattern diameter (OpenCV's `basicSize_`) times the layer's scale,
+SIFT's is 2σ₀ = 3.2 pixels at scale 1, so an ORB keypoint of size 31·1.2^l is described by SIFT at
+3.2·1.2^l: the scale ORB gave it, in SIFT's unit. AKAZE's unit is SIFT's (2σ) and is not converted.
+Angles (`ANGLE_REFERENCE_DEG`): SIFT (gradient histogram), ORB (intensity centroid) and AKAZE
+(derivative sum) give the direction dark to bright; OpenCV's BRISK angle (sum of long-pair gradients)
+comes out the other way, 180° off (measured on kitchen frames: BRISK's angle at SIFT's own keypoints
+minus SIFT's peaks at 178–180°, ORB's at 0 to −16° at keypoints both detect). `adapt_keypoints` also
 replaces scale and orientation by SIFT's own estimates at the keypoint's position (the upper bound
 where the query device could run SIFT's scale and orientation assignment).
 
@@ -33,8 +38,11 @@ BINARY = ("orb", "akaze", "brisk")
 _SIFT_SIGMA = 1.6
 _SIFT_LAYERS = 3
 _ORB_PATCH, _ORB_SCALE, _ORB_LEVELS = 31.0, 1.2, 8
+_BRISK_PATTERN = 12.0
 # a keypoint's `size` at scale 1 in each detector's own definition (module docstring)
-SIZE_AT_SCALE_1 = {"sift": 2 * _SIFT_SIGMA, "orb": _ORB_PATCH}
+SIZE_AT_SCALE_1 = {"sift": 2 * _SIFT_SIGMA, "orb": _ORB_PATCH, "brisk": _BRISK_PATTERN}
+# the direction each detector's angle 0 points to, relative to SIFT's (module docstring)
+ANGLE_REFERENCE_DEG = {"sift": 0.0, "orb": 0.0, "akaze": 0.0, "brisk": 180.0}
 
 
 @dataclass
@@ -47,7 +55,7 @@ class Keypoints:
     angle: np.ndarray  # (N,) float32
     response: np.ndarray  # (N,) float32
     octave: np.ndarray  # (N,) int32, the detector's own packing
-    size_unit: str = ""  # whose unit `size` is in (SIZE_AT_SCALE_1): "" for the detector's own
+    convention: str = ""  # whose size unit and angle reference size/angle are in: "" the detector's own
 
     def __len__(self) -> int:
         return len(self.xy)
@@ -60,7 +68,7 @@ class Keypoints:
             self.angle[idx],
             self.response[idx],
             self.octave[idx],
-            self.size_unit,
+            self.convention,
         )
 
 
@@ -102,21 +110,32 @@ def detect_and_describe(gray: np.ndarray, detector: str, max_keypoints: int) -> 
     return _from_cv(detector, [kps[i] for i in order]), desc[order].astype(np.uint8)
 
 
+def query_keypoints(gray: np.ndarray, detector: str, max_keypoints: int, adapt: bool) -> Keypoints:
+    """A query's keypoints: its detector's, literal or (`adapt`) with SIFT's scale and orientation."""
+    kps = detect(gray, detector, max_keypoints)
+    return adapt_to_sift(gray, kps) if adapt else kps
+
+
+def query_detectors(descriptor: str) -> list[str]:
+    """The detectors other than the map's own whose keypoints a map with `descriptor` can describe."""
+    return [d for d in DETECTORS if d != descriptor and comparable(descriptor, d)]
+
+
 def describe(gray: np.ndarray, kps: Keypoints, descriptor: str) -> tuple[Keypoints, np.ndarray]:
     """Describe `kps` with `descriptor`; returns the keypoints kept (borders drop some) and uint8 rows."""
     if not comparable(descriptor, kps.detector):
         raise ValueError(f"{descriptor} descriptors cannot be computed at {kps.detector} keypoints")
     if len(kps) == 0:
         return kps, np.zeros((0, descriptor_bytes(descriptor)), np.uint8)
-    octave, size = kps.octave, kps.size
+    octave, size, angle = kps.octave, kps.size, kps.angle
     if descriptor != kps.detector:
-        size = in_unit_of(kps.size, kps.size_unit or kps.detector, descriptor)
+        convention = kps.convention or kps.detector
+        size = in_unit_of(kps.size, convention, descriptor)
+        angle = in_reference_of(kps.angle, convention, descriptor)
         octave = sift_octave(size) if descriptor == "sift" else orb_octave(size)
     cv_kps = [
         cv2.KeyPoint(float(x), float(y), float(s), float(a), float(r), int(o), i)
-        for i, ((x, y), s, a, r, o) in enumerate(
-            zip(kps.xy, size, kps.angle, kps.response, octave, strict=True)
-        )
+        for i, ((x, y), s, a, r, o) in enumerate(zip(kps.xy, size, angle, kps.response, octave, strict=True))
     ]
     extractor = make_detector(descriptor, max(len(kps), 1))
     cv_kps, desc = extractor.compute(gray, cv_kps)
@@ -136,6 +155,15 @@ def in_unit_of(size: np.ndarray, detector: str, descriptor: str) -> np.ndarray:
             SIZE_AT_SCALE_1[descriptor] / SIZE_AT_SCALE_1[detector]
         )
     return np.asarray(size, np.float32)
+
+
+def in_reference_of(angle: np.ndarray, detector: str, descriptor: str) -> np.ndarray:
+    """Keypoint angles (deg) of `detector` measured from the reference direction of `descriptor`
+    (ANGLE_REFERENCE_DEG; unchanged when either is not known)."""
+    offset = ANGLE_REFERENCE_DEG.get(descriptor, 0.0) - ANGLE_REFERENCE_DEG.get(detector, 0.0)
+    if detector not in ANGLE_REFERENCE_DEG or descriptor not in ANGLE_REFERENCE_DEG or offset == 0:
+        return np.asarray(angle, np.float32)
+    return ((np.asarray(angle, np.float64) + offset) % 360.0).astype(np.float32)
 
 
 def descriptor_bytes(descriptor: str) -> int:

@@ -49,6 +49,8 @@ class LocalMap:
     pt_plane: np.ndarray  # (N,) int32, −1 none
     pt_desc: np.ndarray  # (N, B) uint8
     planes: list[Plane] = field(default_factory=list)
+    # per other query detector: keyframe VLADs from that detector's keypoints (build.query_vlads)
+    kf_vlad_query: dict[str, np.ndarray] = field(default_factory=dict)
     _unit: np.ndarray | None = None
 
     @property
@@ -80,6 +82,7 @@ def write_map(m: LocalMap, out: Path, colmap: bool) -> None:
         "keyframes": len(m.kf_frame),
         "points": len(m.pt_xyz),
         "planes": len(m.planes),
+        "retrieval_detectors": sorted(m.kf_vlad_query),
     }
     (out / MAP_JSON).write_text(json.dumps(meta, indent=2) + "\n")
     pq.write_table(pa.table({
@@ -87,6 +90,7 @@ def write_map(m: LocalMap, out: Path, colmap: bool) -> None:
         "frame": pa.array(m.kf_frame, pa.int64()),
         "T_world_cam": _fixed(m.kf_pose.reshape(-1, 16), pa.float64()),
         "vlad": _fixed(m.kf_vlad, pa.float32()),
+        **{f"vlad_{name}": _fixed(v, pa.float32()) for name, v in m.kf_vlad_query.items()},
     }), out / KEYFRAMES)  # fmt: skip
     pq.write_table(pa.table({
         "point": pa.array(np.arange(len(m.pt_xyz)), pa.int32()),
@@ -168,6 +172,11 @@ def load_map(path: Path) -> LocalMap:
             kf_frame=kf.column("frame").to_numpy(),
             kf_pose=_matrix(kf, "T_world_cam", np.float64).reshape(-1, 4, 4),
             kf_vlad=_matrix(kf, "vlad", np.float32),
+            kf_vlad_query={
+                c[len("vlad_") :]: _matrix(kf, c, np.float32)
+                for c in kf.column_names
+                if c.startswith("vlad_")
+            },
             vocabulary=_matrix(voc, "centre", np.float32),
             pt_keyframe=pts.column("keyframe").to_numpy().astype(np.int32),
             pt_xy=np.stack([pts.column("u").to_numpy(), pts.column("v").to_numpy()], 1).astype(np.float32),

@@ -63,17 +63,19 @@ def _blocks(keyframe: np.ndarray) -> list[np.ndarray]:
 
 
 class Similarity:
-    """The similarity matrix S (queries × candidates) and, computed once when needed, its transpose as
-    a C-ordered copy: numpy reduces along contiguous rows fast and along columns slowly."""
+    """The similarity matrix S = Dq · Dcᵀ (queries × candidates) of unit descriptors and, computed once
+    when needed, its transpose as a C-ordered matrix: numpy reduces along contiguous rows fast and along
+    columns slowly, and a second matrix product is about 4× faster than transposing S in memory."""
 
-    def __init__(self, S: np.ndarray):
-        self.S = S
+    def __init__(self, dq: np.ndarray, dc: np.ndarray):
+        self._dq, self._dc = dq, dc
+        self.S = dq @ dc.T
         self._T: np.ndarray | None = None
 
     @property
     def T(self) -> np.ndarray:
         if self._T is None:
-            self._T = np.ascontiguousarray(self.S.T)
+            self._T = self._dc @ self._dq.T
         return self._T
 
 
@@ -86,9 +88,7 @@ def _mutual_best(sim: Similarity, cols: np.ndarray, ratio: float | None) -> tupl
     s1 = sub[rows, best]
     mutual = sim.T[a:b].argmax(axis=1)[best] == rows
     if ratio is not None and sub.shape[1] > 1:
-        sub = sub.copy()
-        sub[rows, best] = -np.inf
-        s2 = sub.max(axis=1)
+        s2 = _second_best(sub, rows, best)
         d1 = np.sqrt(np.maximum(2 - 2 * s1, 0))
         d2 = np.sqrt(np.maximum(2 - 2 * s2, 0))
         mutual &= d1 < ratio * d2
@@ -106,42 +106,52 @@ def match_nn(sim: Similarity, cand: Candidates, ratio: float | None = None) -> M
     return Matches(q, c, np.ones(len(q), bool))
 
 
-def match_coplamatch(sim: Similarity, q_xy: np.ndarray, cand: Candidates, config: dict) -> Matches:
+def match_coplamatch(
+    sim: Similarity, q_xy: np.ndarray, cand: Candidates, config: dict, q_region: np.ndarray | None = None
+) -> Matches:
     """CoplaMatch (see the module docstring); parameters are the query config's CoplaMatch keys.
 
-    Returns the union of every plane hypothesis's guided correspondences (`group` = hypothesis id) and
-    the strict ratio matches (`seed`, group −1 unless a hypothesis also found them)."""
+    `q_region`: a query plane per keypoint (−1 none) when the query's depth segmented them; each map
+    plane is then paired with each query plane its points' most similar keypoints fall in, and seeds,
+    homography and guided matches stay inside that query plane. Without it every plane hypothesis
+    claims its own query region (multi-homography segmentation). Returns the union of every
+    hypothesis's guided correspondences (`group` = hypothesis id) and the strict ratio matches (`seed`,
+    group −1 unless a hypothesis also found them)."""
     strict = match_nn(sim, cand, config["ratio"])
     if len(q_xy) < 4:
         return strict
     S = sim.S
-    tree = cKDTree(q_xy)
     best, passes = _column_seeds(sim.T, config["seed_ratio"])
+    regions = _query_regions(q_xy, q_region, config["homography_min_inliers"])
     out_q, out_c, out_g = [strict.query], [strict.cand], [np.full(len(strict.query), -1)]
     hypotheses = 0
     groups = cand.keyframe.astype(np.int64) * (int(cand.plane.max()) + 2) + cand.plane
     ids, counts = np.unique(groups[cand.plane >= 0], return_counts=True)
     for g in ids[counts >= config["plane_min_points"]]:
         cols = np.flatnonzero(groups == g)
-        H = _plane_hypothesis(best[cols], passes[cols], q_xy, cand.xy[cols], config)
-        if H is None:
-            continue
-        q, c = _guided(S, tree, q_xy, cand.xy[cols], cols, H, config)
-        if len(q) >= config["homography_min_inliers"]:  # refit on the guided correspondences, guide again
-            H2, mask = cv2.findHomography(cand.xy[c], q_xy[q], cv2.RANSAC, config["homography_error_px"])
-            H2 = (
-                None
-                if H2 is None or mask.sum() < config["homography_min_inliers"]
-                else _plausible(H2, cand.xy[cols])
-            )
-            if H2 is not None:
-                q, c = _guided(S, tree, q_xy, cand.xy[cols], cols, H2, config)
-        if len(q) < config["homography_min_inliers"]:
-            continue
-        out_q.append(q)
-        out_c.append(c)
-        out_g.append(np.full(len(q), hypotheses))
-        hypotheses += 1
+        for region in regions:
+            seeds = region.seeds(sim.T, cols, best, passes, config)
+            if seeds is None:
+                continue
+            H = _plane_hypothesis(*seeds, q_xy, cand.xy[cols], config)
+            if H is None:
+                continue
+            q, c = _guided(S, region, cand.xy[cols], cols, H, config)
+            if len(q) >= config["homography_min_inliers"]:  # refit on the guided correspondences, guide again
+                H2, mask = cv2.findHomography(cand.xy[c], q_xy[q], cv2.RANSAC, config["homography_error_px"])
+                H2 = (
+                    None
+                    if H2 is None or mask.sum() < config["homography_min_inliers"]
+                    else _plausible(H2, cand.xy[cols])
+                )
+                if H2 is not None:
+                    q, c = _guided(S, region, cand.xy[cols], cols, H2, config)
+            if len(q) < config["homography_min_inliers"]:
+                continue
+            out_q.append(q)
+            out_c.append(c)
+            out_g.append(np.full(len(q), hypotheses))
+            hypotheses += 1
     q, c, grp = np.concatenate(out_q), np.concatenate(out_c), np.concatenate(out_g)
     seed = np.zeros(len(q), bool)
     seed[: len(strict.query)] = True
@@ -156,6 +166,52 @@ def match_coplamatch(sim: Similarity, q_xy: np.ndarray, cand: Candidates, config
     return Matches(uniq // len(cand.point), uniq % len(cand.point), is_seed, hypotheses, group)
 
 
+@dataclass
+class _Region:
+    """Query keypoints a plane hypothesis may use: `rows` (None: all of them) and a KD-tree over their
+    pixels."""
+
+    rows: np.ndarray | None
+    tree: cKDTree
+
+    def seeds(
+        self, ST: np.ndarray, cols: np.ndarray, best: np.ndarray, passes: np.ndarray, config: dict
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Tentative matches of the plane points `cols` inside the region: each point's most similar
+        region keypoint and whether it passes the relaxed ratio test among the region's keypoints (the
+        precomputed global ones for the whole query); None when too few of the points' globally most
+        similar keypoints fall in the region for a plane pair to be worth a hypothesis."""
+        if self.rows is None:
+            return best[cols], passes[cols]
+        if np.isin(best[cols], self.rows).sum() < config["homography_min_inliers"]:
+            return None
+        local, ok = _column_seeds(ST[cols][:, self.rows], config["seed_ratio"])
+        return self.rows[local], ok
+
+
+def _query_regions(q_xy: np.ndarray, q_region: np.ndarray | None, min_points: int) -> list[_Region]:
+    """One region per query plane with at least `min_points` keypoints, then the whole query."""
+    out = [_Region(None, cKDTree(q_xy))]
+    if q_region is None:
+        return out
+    for r in np.unique(q_region[q_region >= 0]):
+        rows = np.flatnonzero(q_region == r)
+        if len(rows) >= min_points:
+            out.append(_Region(rows, cKDTree(q_xy[rows])))
+    return out
+
+
+def _second_best(M: np.ndarray, rows: np.ndarray, best: np.ndarray) -> np.ndarray:
+    """Each row's second-largest value, given its argmax `best`: the best entries are masked in place
+    and restored (no copy of a matrix this large)."""
+    s1 = M[rows, best]
+    M[rows, best] = -np.inf
+    try:
+        return M.max(axis=1)
+    finally:
+        M[rows, best] = s1
+
+
 def _column_seeds(ST: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray]:
     """Each candidate's most similar query keypoint (ST: candidates × queries), and whether it passes
     the (relaxed) ratio test."""
@@ -164,9 +220,7 @@ def _column_seeds(ST: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray]
     s1 = ST[rows, best]
     if ST.shape[1] < 2:
         return best, np.ones(len(rows), bool)
-    second = ST.copy()
-    second[rows, best] = -np.inf
-    s2 = second.max(axis=1)
+    s2 = _second_best(ST, rows, best)
     return best, np.sqrt(np.maximum(2 - 2 * s1, 0)) < ratio * np.sqrt(np.maximum(2 - 2 * s2, 0))
 
 
@@ -207,24 +261,25 @@ def _plausible(H: np.ndarray, kf_xy: np.ndarray) -> np.ndarray | None:
 
 def _guided(
     S: np.ndarray,
-    tree: cKDTree,
-    q_xy: np.ndarray,
+    region: _Region,
     kf_xy: np.ndarray,
     cols: np.ndarray,
     H: np.ndarray,
     config: dict,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each plane point mapped by H takes the most similar query keypoint within the radius (above the
+    """Each plane point mapped by H takes the most similar region keypoint within the radius (above the
     weak similarity floor); each query keypoint keeps its most similar plane point."""
     proj = apply_homography(H, kf_xy)
     ok = np.all(np.isfinite(proj), axis=1)
     empty = np.zeros(0, int)
     if not ok.any():
         return empty, empty
-    dist, nbr = tree.query(proj[ok], k=4, distance_upper_bound=config["guided_radius_px"])
+    dist, nbr = region.tree.query(proj[ok], k=4, distance_upper_bound=config["guided_radius_px"])
     local = np.flatnonzero(ok)
     valid = np.isfinite(dist)
     nbr_safe = np.where(valid, nbr, 0)
+    if region.rows is not None:
+        nbr_safe = region.rows[nbr_safe]
     sim = np.where(valid, S[nbr_safe, cols[local][:, None]], -np.inf)
     pick = sim.argmax(axis=1)
     best_sim = sim[np.arange(len(local)), pick]

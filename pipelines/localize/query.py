@@ -20,16 +20,23 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
-from pipelines.localize.build import select_frames
-from pipelines.localize.features import adapt_to_sift, comparable, describe, detect, detect_and_describe, unit
+from pipelines.localize.build import lift_keypoints, select_frames
+from pipelines.localize.features import (
+    comparable,
+    describe,
+    detect_and_describe,
+    query_keypoints,
+    unit,
+)
 from pipelines.localize.mapdata import MAP_JSON, LocalMap, load_map, map_dir
 from pipelines.localize.matchers import Candidates, Matches, Similarity, match_coplamatch, match_nn
+from pipelines.localize.planes import segment_planes
 from pipelines.localize.pose import estimate_pose, select_pose, unique_count
 from pipelines.localize.retrieval import rank, vlad
 
 STAGE = "localize"
 POSES = "poses.parquet"
-_STEPS = ("detect", "describe", "retrieval", "match", "pose")
+_STEPS = ("detect", "describe", "query_planes", "retrieval", "match", "pose")
 POSES_SCHEMA = pa.schema([
     ("frame", pa.int64()), ("localized", pa.bool_()), ("reason", pa.string()),
     ("T_world_cam", pa.list_(pa.float64(), 16)), ("keypoints", pa.int32()), ("matches", pa.int32()),
@@ -62,8 +69,16 @@ class Localizer:
         self.camera = camera
         self.config = config
         self.start = m.kf_start
+        # keyframe vectors made from this query detector's keypoints when the map has them (adapted
+        # keypoints keep their detector's positions, hence mostly its words)
+        self.kf_vlad = m.kf_vlad_query.get(config["detector"], m.kf_vlad)
+        # keypoints of the map's own detector sit on the map's keypoints; another detector's a few px off
+        same = config["detector"] == m.detector
+        self.pnp_error_px = config["pnp_same_detector_error_px" if same else "pnp_max_error_px"]
 
-    def localize(self, gray: np.ndarray, frame: int = 0) -> QueryResult:
+    def localize(self, gray: np.ndarray, frame: int = 0, depth: np.ndarray | None = None) -> QueryResult:
+        """Localize one grey image; `depth` (metres, 0 invalid), when given, only segments the query's
+        planes for CoplaMatch."""
         c, m = self.config, self.map
         r = QueryResult(frame)
         cv2.setRNGSeed(0)  # OpenCV's RANSACs: the same result whatever ran before
@@ -72,9 +87,7 @@ class Localizer:
             kps, desc = detect_and_describe(gray, c["detector"], c["max_keypoints"])  # one pass
             t = _tick(r, "detect", t)
         else:
-            kps = detect(gray, c["detector"], c["max_keypoints"])
-            if c["adapt_keypoints"]:
-                kps = adapt_to_sift(gray, kps)
+            kps = query_keypoints(gray, c["detector"], c["max_keypoints"], c["adapt_keypoints"])
             t = _tick(r, "detect", t)
             kps, desc = describe(gray, kps, m.descriptor)
             t = _tick(r, "describe", t)
@@ -84,15 +97,19 @@ class Localizer:
                 f"too few keypoints ({len(kps)} < min_matches {c['min_matches']}): blank or textureless image"
             )
             return r
+        q_region = None
+        if depth is not None and c["matcher"] == "coplamatch":
+            q_region = query_planes(kps.xy, depth, self.camera, c)
+            t = _tick(r, "query_planes", t)
         dq = unit(desc, m.descriptor)
-        order, _ = rank(vlad(dq, m.vocabulary), m.kf_vlad, c["top_k"])
+        order, _ = rank(vlad(dq, m.vocabulary), self.kf_vlad, c["top_k"])
         r.retrieved = [int(m.kf_frame[k]) for k in order]
         rows = np.concatenate([np.arange(self.start[k], self.start[k + 1]) for k in order])
         cand = Candidates(rows, m.pt_keyframe[rows], m.pt_plane[rows], m.pt_xy[rows], m.unit_desc[rows])
         t = _tick(r, "retrieval", t)
-        sim = Similarity(dq @ cand.desc.T)
+        sim = Similarity(dq, cand.desc)
         if c["matcher"] == "coplamatch":
-            matches = match_coplamatch(sim, kps.xy, cand, c)
+            matches = match_coplamatch(sim, kps.xy, cand, c, q_region)
         else:
             matches = match_nn(sim, cand, c["ratio"] if c["matcher"] == "ratio" else None)
         r.matches, r.planes = len(matches.query), matches.hypotheses
@@ -120,11 +137,11 @@ class Localizer:
                 groups,
                 matches.seed,
                 self.camera,
-                c["pnp_max_error_px"],
+                self.pnp_error_px,
                 c["homography_min_inliers"],
             )
         else:
-            est = estimate_pose(xy, xyz, self.camera, c["pnp_max_error_px"])
+            est = estimate_pose(xy, xyz, self.camera, self.pnp_error_px)
         if est is None:
             r.reason = "pose estimation failed (RANSAC found no pose)"
             return
@@ -141,6 +158,19 @@ class Localizer:
             r.reason = f"pose agrees with only {support} ratio-test matches (< min_seed_support {need})"
             return
         r.localized, r.T_world_cam, r.reason = True, est.T_world_cam, "localized"
+
+
+def query_planes(xy: np.ndarray, depth: np.ndarray, camera: PinholeCamera, config: dict) -> np.ndarray:
+    """A plane id per query keypoint (−1 none): keypoints lifted with the query's depth (the map's
+    depth rules) and segmented into connected planar patches the map's way, in the camera frame."""
+    keep, xyz = lift_keypoints(xy, depth, camera, np.eye(4), config)
+    label, _ = segment_planes(
+        xyz, np.full(len(xyz), -1, np.int32), [], config["plane_distance_m"], config["query_max_planes"],
+        config["query_min_plane_points"], config["plane_cluster_m"],
+    )  # fmt: skip
+    out = np.full(len(xy), -1, np.int32)
+    out[keep] = label
+    return out
 
 
 def _tick(r: QueryResult, step: str, t0: float) -> float:
@@ -163,6 +193,18 @@ def check_compatible(m: LocalMap, map_path: Path, config: dict) -> None:
         raise BadInputError(
             where, f"--adapt-keypoints adapts to SIFT; this map's descriptor is {m.descriptor}"
         )
+
+
+def uses_query_depth(config: dict, queries: Scan) -> bool:
+    """Whether CoplaMatch segments the query planes from the queries' depth (`query_planes`); refuses
+    `depth` for queries without depth images."""
+    if config["matcher"] != "coplamatch" or config["query_planes"] == "homography":
+        return False
+    if config["query_planes"] == "depth" and not queries.has_depth:
+        raise BadInputError(
+            queries.root / FRAMES_PARQUET, "query_planes = depth needs depth images (column depth is empty)"
+        )
+    return queries.has_depth
 
 
 def run(
@@ -188,14 +230,16 @@ def run(
             return st.result
         loc = Localizer(m, queries.camera, config)
         results: list[QueryResult] = []
+        use_depth = uses_query_depth(config, queries)
         progress.start(len(rows), "queries")
         for frame in queries.iter_frames(
-            indices=rows, depth=False, strict=strict, on_skip=lambda e: progress.warn(str(e))
+            indices=rows, depth=use_depth, strict=strict, on_skip=lambda e: progress.warn(str(e))
         ):
             if frame.rgb is None:
                 results.append(QueryResult(frame.frame, reason="no image"))
             else:
-                results.append(loc.localize(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY), frame.frame))
+                gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+                results.append(loc.localize(gray, frame.frame, frame.depth if use_depth else None))
             progress.advance()
         progress.finish()
         pq.write_table(poses_table(results), st.dir / POSES)
@@ -204,7 +248,7 @@ def run(
             "queries": len(results), "localized": sum(r.localized for r in results),
             "skipped_frames": len(queries.skipped), "detector": config["detector"],
             "descriptor": m.descriptor, "matcher": config["matcher"],
-            "adapt_keypoints": config["adapt_keypoints"],
+            "adapt_keypoints": config["adapt_keypoints"], "query_depth": use_depth,
             "median_time_s": round(float(np.median(times)), 4),
         })  # fmt: skip
         for s in _STEPS:

@@ -74,7 +74,7 @@ def test_missing_map_table(maps: dict[str, Path], tmp_path: Path) -> None:
 
 def test_build_map_needs_depth(tmp_path: Path) -> None:
     scan = make_scan(tmp_path / "nodepth", frames=2, width=320, height=240, depth=False)
-    r = run_cli("localize", "build-map", scan, tmp_path / "map")
+    r = run_cli("localize", "build-map", scan, tmp_path / "map", "--set", "points=depth")
     assert_one_line_error(r, scan / "frames.parquet", "the map needs depth images")
     assert snapshot(tmp_path / "map") == {}
 

@@ -110,3 +110,20 @@ def test_map_tables_and_colmap_export(home: Path) -> None:
     xy = np.array([p.xy for p in image.points2D[:20]])
     proj = np.array([image.project_point(rec.point3D(p.point3D_id).xyz) for p in image.points2D[:20]])
     np.testing.assert_allclose(proj, xy, atol=1e-3)
+
+
+def test_query_detector_keyframe_vectors_find_the_keyframes(home: Path) -> None:
+    # retrieval against keyframe vectors made from the query detector's own keypoints, against the map's
+    # SIFT-keypoint vectors only (query_vlads=false): ORB corners and BRISK keypoints give other words
+    meta = json.loads((home / "map" / "localize_map" / "map.json").read_text())
+    assert meta["retrieval_detectors"] == ["akaze", "brisk", "orb"]
+    _cli("localize", "build-map", home / "home" / "session1", home / "map_own", "--set", "query_vlads=false")
+    q = home / "home" / "session2"
+    localized = {}
+    for name in ("map", "map_own"):
+        for det in ("orb", "brisk"):
+            out = home / f"q_{name}_{det}"
+            _cli("localize", "query", home / name, q, out, "--detector", det, "--matcher", "ratio")
+            localized[name, det] = _cli("eval", "localize", out, q)["recall_5cm_5deg"] * 30
+    gained = sum(localized["map", d] - localized["map_own", d] for d in ("orb", "brisk"))
+    assert gained >= 8, localized  # measured: 14 + 18 against 8 + 9 of 30 queries each

@@ -14,6 +14,7 @@ from pipelines.localize.features import (
     describe,
     detect,
     detect_and_describe,
+    in_reference_of,
     in_unit_of,
     sift_octave,
     unit,
@@ -96,3 +97,24 @@ def test_detect_and_describe_keeps_the_strongest(image: np.ndarray) -> None:
     kps, desc = detect_and_describe(image, "sift", 100)
     assert len(kps) == 100 == len(desc)
     assert np.all(np.diff(kps.response) <= 1e-9)
+
+
+def test_brisk_angles_are_turned_into_sift_reference(image: np.ndarray) -> None:
+    # BRISK's own orientation at SIFT's keypoints, against SIFT's: 180° apart before the conversion
+    sift = detect(image, "sift", 800)
+    cv_kps = [cv2.KeyPoint(float(x), float(y), 12.0, 0.0, 1.0, 0, i) for i, (x, y) in enumerate(sift.xy)]
+    cv_kps, _ = cv2.xfeatures2d.BRISK_create().compute(image, cv_kps)
+    idx = np.array([k.class_id for k in cv_kps])
+    brisk = np.array([k.angle for k in cv_kps], np.float32)
+    assert len(idx) > 200
+
+    def mean_offset(angle: np.ndarray) -> tuple[float, float]:
+        z = np.mean(np.exp(1j * np.radians(angle - sift.angle[idx])))
+        return float(np.degrees(np.angle(z))), float(abs(z))
+
+    raw, raw_strength = mean_offset(brisk)
+    converted, _ = mean_offset(in_reference_of(brisk, "brisk", "sift"))
+    assert raw_strength > 0.3  # the two orientations agree up to the reference
+    assert abs(abs(raw) - 180) < 15
+    assert abs(converted) < 15
+    assert np.allclose(in_unit_of(np.array([12.0]), "brisk", "sift"), [3.2])  # the pattern's 12 px

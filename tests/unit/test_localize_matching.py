@@ -34,7 +34,7 @@ def _scene(noise: float, seed: int = 0):
         np.concatenate([desc_m + noise * rng.normal(size=(300, 64)) / 8, rng.normal(size=(300, 64))])
     )
     cand = Candidates(np.arange(300), np.zeros(300, int), np.zeros(300, int), kf_xy, desc_m)
-    return Similarity(desc_q @ desc_m.T), q_xy, cand
+    return Similarity(desc_q, desc_m), q_xy, cand
 
 
 def _correct(m) -> float:
@@ -51,6 +51,22 @@ def test_coplamatch_recovers_correspondences_descriptors_miss() -> None:
     assert copla.hypotheses == 1
     assert n_copla >= 0.9 * 300 and _correct(copla) > 0.95
     assert n_ratio < 0.7 * n_copla
+
+
+def test_query_plane_regions_find_a_plane_the_whole_query_hides() -> None:
+    # at this noise the ratio test among all 600 query keypoints passes too few seeds for a homography;
+    # among the keypoints of the query plane that holds the true ones, enough pass
+    sim, q_xy, cand = _scene(noise=3.5)
+    config = {**CONFIG, "guided_min_similarity": 0.2}
+    region = np.full(len(q_xy), -1)
+    region[:300] = 0  # the depth-segmented query plane: the true keypoints, no distractor
+    whole = match_coplamatch(sim, q_xy, cand, config)
+    planes = match_coplamatch(sim, q_xy, cand, config, region)
+    assert whole.hypotheses == 0
+    assert planes.hypotheses == 1
+    guided = planes.group >= 0
+    assert np.sum(planes.query[guided] == planes.cand[guided]) >= 0.7 * 300
+    assert np.all(planes.query[guided] < 300)  # guided matches stay inside the query plane
 
 
 def test_coplamatch_finds_no_hypothesis_without_any_signal() -> None:
