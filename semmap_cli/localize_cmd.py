@@ -49,8 +49,10 @@ def _common(presets: dict) -> click.decorators.FC:
 @localize.command(
     "build-map",
     help=f"""Build a localization map of SCAN into MAP/localize_map/: keyframes, keypoints and
-descriptors, 3D points from depth, a plane per point (MAP/floorplan/ walls when `semmap floorplan
-SCAN MAP` ran, else Open3D plane segmentation), VLAD vectors, and a COLMAP export.
+descriptors, 3D points from depth (triangulated between keyframes through pycolmap when the scan
+has no depth), a plane per point (MAP/floorplan/ walls when `semmap floorplan SCAN MAP` ran, else
+Open3D plane segmentation), VLAD vectors (also from ORB, AKAZE and BRISK keypoints, for their
+queries), and a COLMAP export.
 
 \b
 Presets: {", ".join(BUILD_PRESETS)}. Keys (--set key=value; see docs/localize.md):
@@ -90,7 +92,7 @@ def build_map(
         [
             ("keyframes", f"{c.get('keyframes')} ({c.get('skipped_frames', 0)} skipped)"),
             ("detector / descriptor", f"{c.get('detector')} / {c.get('descriptor')}"),
-            ("map points", c.get("points")),
+            ("map points", f"{c.get('points')} ({c.get('points_source')})"),
             ("points on planes", c.get("points_on_planes")),
             ("planes (floor-plan walls)", f"{c.get('planes')} ({c.get('wall_planes')})"),
             ("time (s)", t.get("total")),
@@ -105,8 +107,9 @@ def build_map(
 OUT/localize/poses.parquet: localized or not (with the reason), pose, inliers, times.
 
 Query keypoints come from --detector with the scale and orientation it gives them, described with the
-map's descriptor; --adapt-keypoints re-estimates them the SIFT way (an upper bound). The queries' own
-poses are never read (they are ground truth for `semmap eval localize`).
+map's descriptor; --adapt-keypoints re-estimates them the SIFT way (an upper bound). With
+coplamatch, queries with depth images also get their planes segmented from it (query_planes). The
+queries' own poses are never read (they are ground truth for `semmap eval localize`).
 
 \b
 Presets: {", ".join(QUERY_PRESETS)}. Keys (--set key=value; see docs/localize.md):

@@ -25,6 +25,7 @@ matrix product gives cosine similarities for every descriptor.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -39,6 +40,7 @@ _SIFT_SIGMA = 1.6
 _SIFT_LAYERS = 3
 _ORB_PATCH, _ORB_SCALE, _ORB_LEVELS = 31.0, 1.2, 8
 _BRISK_PATTERN = 12.0
+_ANY_COUNT = 1 << 16  # the keypoint cap of an extractor that only describes
 # a keypoint's `size` at scale 1 in each detector's own definition (module docstring)
 SIZE_AT_SCALE_1 = {"sift": 2 * _SIFT_SIGMA, "orb": _ORB_PATCH, "brisk": _BRISK_PATTERN}
 # the direction each detector's angle 0 points to, relative to SIFT's (module docstring)
@@ -77,8 +79,11 @@ def comparable(descriptor: str, detector: str) -> bool:
     return descriptor in DESCRIBES_ANY or descriptor == detector
 
 
+@functools.lru_cache(maxsize=16)
 def make_detector(name: str, max_keypoints: int) -> cv2.Feature2D:
-    """The OpenCV detector (thresholds low enough that `max_keypoints` are found on indoor images)."""
+    """The OpenCV detector (thresholds low enough that `max_keypoints` are found on indoor images);
+    cached, since creating one costs up to ~10 ms (BRISK builds its sampling pattern) and OpenCV's
+    detect/compute keep no state between calls."""
     if name == "sift":
         return cv2.SIFT_create(nfeatures=max_keypoints)
     if name == "orb":
@@ -137,7 +142,7 @@ def describe(gray: np.ndarray, kps: Keypoints, descriptor: str) -> tuple[Keypoin
         cv2.KeyPoint(float(x), float(y), float(s), float(a), float(r), int(o), i)
         for i, ((x, y), s, a, r, o) in enumerate(zip(kps.xy, size, angle, kps.response, octave, strict=True))
     ]
-    extractor = make_detector(descriptor, max(len(kps), 1))
+    extractor = make_detector(descriptor, _ANY_COUNT)  # describes every keypoint it is given
     cv_kps, desc = extractor.compute(gray, cv_kps)
     if desc is None or not cv_kps:
         return kps.subset(np.zeros(0, int)), np.zeros((0, descriptor_bytes(descriptor)), np.uint8)

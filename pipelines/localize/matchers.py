@@ -63,19 +63,17 @@ def _blocks(keyframe: np.ndarray) -> list[np.ndarray]:
 
 
 class Similarity:
-    """The similarity matrix S = Dq · Dcᵀ (queries × candidates) of unit descriptors and, computed once
-    when needed, its transpose as a C-ordered matrix: numpy reduces along contiguous rows fast and along
-    columns slowly, and a second matrix product is about 4× faster than transposing S in memory."""
+    """The similarity matrix S (queries × candidates) and, computed once when needed, its transpose as
+    a C-ordered copy: numpy reduces along contiguous rows fast and along columns slowly."""
 
-    def __init__(self, dq: np.ndarray, dc: np.ndarray):
-        self._dq, self._dc = dq, dc
-        self.S = dq @ dc.T
+    def __init__(self, S: np.ndarray):
+        self.S = S
         self._T: np.ndarray | None = None
 
     @property
     def T(self) -> np.ndarray:
         if self._T is None:
-            self._T = self._dc @ self._dq.T
+            self._T = np.ascontiguousarray(self.S.T)
         return self._T
 
 
@@ -127,13 +125,18 @@ def match_coplamatch(
     hypotheses = 0
     groups = cand.keyframe.astype(np.int64) * (int(cand.plane.max()) + 2) + cand.plane
     ids, counts = np.unique(groups[cand.plane >= 0], return_counts=True)
+    label = np.full(len(q_xy), -1) if q_region is None else np.asarray(q_region)
     for g in ids[counts >= config["plane_min_points"]]:
         cols = np.flatnonzero(groups == g)
+        # a map plane is paired with a query plane only where enough of its points' most similar
+        # keypoints fall in it
+        hits = np.bincount(label[best[cols]] + 1, minlength=int(label.max()) + 2)
         for region in regions:
-            seeds = region.seeds(sim.T, cols, best, passes, config)
-            if seeds is None:
+            if region.rows is not None and hits[region.label + 1] < config["homography_min_inliers"]:
                 continue
-            H = _plane_hypothesis(*seeds, q_xy, cand.xy[cols], config)
+            H = _plane_hypothesis(
+                *region.seeds(sim.T, cols, best, passes, config), q_xy, cand.xy[cols], config
+            )
             if H is None:
                 continue
             q, c = _guided(S, region, cand.xy[cols], cols, H, config)
@@ -173,18 +176,16 @@ class _Region:
 
     rows: np.ndarray | None
     tree: cKDTree
+    label: int = -1  # the query plane's id in q_region
 
     def seeds(
         self, ST: np.ndarray, cols: np.ndarray, best: np.ndarray, passes: np.ndarray, config: dict
-    ) -> tuple[np.ndarray, np.ndarray] | None:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Tentative matches of the plane points `cols` inside the region: each point's most similar
         region keypoint and whether it passes the relaxed ratio test among the region's keypoints (the
-        precomputed global ones for the whole query); None when too few of the points' globally most
-        similar keypoints fall in the region for a plane pair to be worth a hypothesis."""
+        precomputed global ones for the whole query)."""
         if self.rows is None:
             return best[cols], passes[cols]
-        if np.isin(best[cols], self.rows).sum() < config["homography_min_inliers"]:
-            return None
         local, ok = _column_seeds(ST[cols][:, self.rows], config["seed_ratio"])
         return self.rows[local], ok
 
@@ -197,7 +198,7 @@ def _query_regions(q_xy: np.ndarray, q_region: np.ndarray | None, min_points: in
     for r in np.unique(q_region[q_region >= 0]):
         rows = np.flatnonzero(q_region == r)
         if len(rows) >= min_points:
-            out.append(_Region(rows, cKDTree(q_xy[rows])))
+            out.append(_Region(rows, cKDTree(q_xy[rows]), int(r)))
     return out
 
 

@@ -107,7 +107,7 @@ class Localizer:
         rows = np.concatenate([np.arange(self.start[k], self.start[k + 1]) for k in order])
         cand = Candidates(rows, m.pt_keyframe[rows], m.pt_plane[rows], m.pt_xy[rows], m.unit_desc[rows])
         t = _tick(r, "retrieval", t)
-        sim = Similarity(dq, cand.desc)
+        sim = Similarity(dq @ cand.desc.T)
         if c["matcher"] == "coplamatch":
             matches = match_coplamatch(sim, kps.xy, cand, c, q_region)
         else:

@@ -29,7 +29,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from pipelines.core.camera import PinholeCamera
-from pipelines.core.se3 import hat, invert_T
+from pipelines.core.se3 import invert_T
 from pipelines.localize.matchers import Candidates, Similarity, match_nn
 
 
@@ -65,7 +65,7 @@ def fundamental(K: np.ndarray, T_world_a: np.ndarray, T_world_b: np.ndarray) -> 
     """F with x_bᵀ F x_a = 0 for pixels of one camera K at the two poses."""
     T_b_a = invert_T(T_world_b) @ T_world_a
     K_inv = np.linalg.inv(K)
-    return K_inv.T @ hat(T_b_a[:3, 3]) @ T_b_a[:3, :3] @ K_inv
+    return K_inv.T @ pycolmap.essential_matrix_from_pose(pycolmap.Rigid3d(T_b_a[:3])) @ K_inv
 
 
 def sampson_px(F: np.ndarray, xy_a: np.ndarray, xy_b: np.ndarray) -> np.ndarray:
@@ -87,7 +87,7 @@ def match_pair(
         return np.zeros(0, int), np.zeros(0, int)
     n = len(desc_b)
     cand = Candidates(np.arange(n), np.zeros(n, np.int32), np.full(n, -1, np.int32), xy_b, desc_b)
-    m = match_nn(Similarity(desc_a, desc_b), cand, config["triangulate_ratio"])
+    m = match_nn(Similarity(desc_a @ desc_b.T), cand, config["triangulate_ratio"])
     ok = sampson_px(F, xy_a[m.query].astype(float), xy_b[m.cand].astype(float))
     ok = ok <= config["triangulate_epipolar_px"]
     return m.query[ok], m.cand[ok]

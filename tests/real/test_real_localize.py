@@ -50,7 +50,9 @@ def kitchen(shared_data: Path, tmp_path_factory: pytest.TempPathFactory) -> Path
     return root
 
 
-@pytest.mark.parametrize(("detector", "matcher"), [("sift", "ratio"), ("akaze", "coplamatch")])
+@pytest.mark.parametrize(
+    ("detector", "matcher"), [("sift", "ratio"), ("akaze", "coplamatch"), ("brisk", "coplamatch")]
+)
 def test_queries_between_keyframes(kitchen: Path, detector: str, matcher: str) -> None:
     out = kitchen / f"q_{detector}_{matcher}"
     _cli(
@@ -67,7 +69,7 @@ def test_queries_between_keyframes(kitchen: Path, detector: str, matcher: str) -
     )
     report = _cli("eval", "localize", out, kitchen / "scan")
     assert report["queries"] == report["matched_to_gt"] == 10
-    assert report["recall_10cm_10deg"] >= 0.8  # measured: 1.0 for both
+    assert report["recall_10cm_10deg"] >= 0.8  # measured: 1.0 for each
     assert report["localized_median_t_m"] < 0.05
 
 
@@ -97,3 +99,16 @@ def test_frames_from_elsewhere_are_not_localized(kitchen: Path, shared_data: Pat
         assert len(rows) == 4
         assert not any(r["localized"] for r in rows), [r["reason"] for r in rows]
         assert all(r["reason"] for r in rows)
+
+
+def test_triangulated_map_localizes(kitchen: Path) -> None:
+    """The same keyframes without their depth: map points triangulated through pycolmap."""
+    out = kitchen / "map_tri"
+    built = _cli("localize", "build-map", kitchen / "scan", out, "--set", "frame_stride=40", "--set",
+                 "colmap_export=false", "--set", 'points="triangulate"')  # fmt: skip
+    assert built["counts"]["points_source"] == "triangulate"
+    assert built["counts"]["points"] > 1000
+    q = kitchen / "q_tri"
+    _cli("localize", "query", out, kitchen / "scan", q, "--matcher", "ratio", *QUERIES)
+    report = _cli("eval", "localize", q, kitchen / "scan")
+    assert report["recall_10cm_10deg"] >= 0.8

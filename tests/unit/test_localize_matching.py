@@ -34,7 +34,7 @@ def _scene(noise: float, seed: int = 0):
         np.concatenate([desc_m + noise * rng.normal(size=(300, 64)) / 8, rng.normal(size=(300, 64))])
     )
     cand = Candidates(np.arange(300), np.zeros(300, int), np.zeros(300, int), kf_xy, desc_m)
-    return Similarity(desc_q, desc_m), q_xy, cand
+    return Similarity(desc_q @ desc_m.T), q_xy, cand
 
 
 def _correct(m) -> float:
