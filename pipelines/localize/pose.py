@@ -68,36 +68,58 @@ def select_pose(
     xy: np.ndarray,
     xyz: np.ndarray,
     query: np.ndarray,
-    subsets: list[np.ndarray],
+    planes: list[np.ndarray],
     seed: np.ndarray,
     camera: PinholeCamera,
     max_error_px: float,
     min_rows: int,
 ) -> tuple[PoseEstimate | None, int]:
-    """Hypothesize and verify at the level of correspondence groups (the seeds, each plane hypothesis):
-    a quick pose from each group (OpenCV RANSAC P3P), scored by the distinct seed keypoints it explains,
-    then by all keypoints it explains; the winner is re-estimated (pycolmap) from every correspondence
-    it explains. A wrong homography yields many mutually consistent correspondences, but few
-    descriptor-backed seeds agree with it. Returns the pose (inliers over all rows) and its seed
-    support."""
-    best, best_score = None, (-1, -1)
-    for sel in subsets:
+    """Hypothesize and verify at the level of correspondence groups: the seeds (pycolmap's LO-RANSAC,
+    what the ratio matcher alone would give) and each plane hypothesis (a quick OpenCV RANSAC P3P),
+    scored by the distinct seed keypoints each pose explains, then by all keypoints it explains; the
+    winner is re-estimated (pycolmap) from every correspondence it explains. A wrong homography yields
+    many mutually consistent correspondences, but few descriptor-backed seeds agree with it. Returns
+    the pose (inliers over all rows) and its seed support."""
+    best, best_T, best_score = None, None, (-1, -1)
+    for i, sel in enumerate([seed, *planes]):
         if sel.sum() < min_rows:
             continue
-        T = quick_pose(xy[sel], xyz[sel], camera, max_error_px)
+        if i == 0:
+            est = estimate_pose(xy[sel], xyz[sel], camera, max_error_px)
+            T = None if est is None else est.T_world_cam
+        else:
+            T = quick_pose(xy[sel], xyz[sel], camera, max_error_px)
         if T is None:
             continue
         ok = reprojection_error(T, camera, xy, xyz) < max_error_px
         score = (unique_count(query, ok & seed), unique_count(query, ok))
         if score > best_score:
-            best, best_score = ok, score
+            best, best_T, best_score = ok, T, score
     if best is None:
         return None, 0
-    est = estimate_pose(xy[best], xyz[best], camera, max_error_px)
-    if est is None:
-        return None, 0
-    ok = reprojection_error(est.T_world_cam, camera, xy, xyz) < max_error_px
-    return PoseEstimate(est.T_world_cam, ok), unique_count(query, ok & seed)
+    T = refine_pose(best_T, xy[best], xyz[best], camera)
+    ok = reprojection_error(T, camera, xy, xyz) < max_error_px
+    return PoseEstimate(T, ok), unique_count(query, ok & seed)
+
+
+def refine_pose(
+    T_world_cam: np.ndarray, xy: np.ndarray, xyz: np.ndarray, camera: PinholeCamera
+) -> np.ndarray:
+    """pycolmap's non-linear refinement (robust Cauchy loss) of a pose from correspondences already
+    known to agree with it; the pose itself if the refinement fails."""
+    T_cam_world = invert_T(T_world_cam)
+    result = pycolmap.refine_absolute_pose(
+        pycolmap.Rigid3d(T_cam_world[:3]),
+        np.ascontiguousarray(xy, np.float64),
+        np.ascontiguousarray(xyz, np.float64),
+        np.ones(len(xy), bool),
+        colmap_camera(camera),
+    )
+    if result is None:
+        return T_world_cam
+    T = np.eye(4)
+    T[:3] = result["cam_from_world"].matrix()
+    return invert_T(T)
 
 
 def quick_pose(

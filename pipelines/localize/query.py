@@ -129,12 +129,12 @@ class Localizer:
         xyz = self.map.pt_xyz[cand.point[matches.cand]]
         support = None
         if c["matcher"] == "coplamatch":
-            groups = [matches.seed] + [matches.group == h for h in range(matches.hypotheses)]
+            planes = [matches.group == h for h in range(matches.hypotheses)]
             est, support = select_pose(
                 xy,
                 xyz,
                 matches.query,
-                groups,
+                planes,
                 matches.seed,
                 self.camera,
                 self.pnp_error_px,

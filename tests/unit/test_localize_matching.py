@@ -113,8 +113,7 @@ def test_select_pose_prefers_the_group_seeds_agree_with() -> None:
     query = np.arange(len(all_xy))
     seed = np.zeros(len(all_xy), bool)
     seed[:100] = True  # the 100 correct correspondences are descriptor-backed
-    groups = [seed, ~seed]
-    est, support = select_pose(all_xy, all_xyz, query, groups, seed, cam, 8.0, 12)
+    est, support = select_pose(all_xy, all_xyz, query, [~seed], seed, cam, 8.0, 12)
     assert est is not None and support >= 95
     assert np.linalg.norm(est.T_world_cam[:3, 3] - T[:3, 3]) < 0.02
     # plain RANSAC over the union takes the larger, wrong group
