@@ -11,7 +11,6 @@ import numpy as np
 import pyarrow.parquet as pq
 import pycolmap
 import pytest
-from click.testing import CliRunner
 
 from pipelines.io.config import resolve_config
 from pipelines.io.scan_format import ScanMeta
@@ -19,7 +18,7 @@ from pipelines.io.scan_reader import Scan
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.synth import generate
 from pipelines.synth.presets import PRESETS, SPEC
-from semmap_cli.main import cli
+from tests.localize_cli import cli_json, query_and_evaluate
 
 LOOK = ["appearance_seed=0", "texture_size=4096", "distinct_faces=true"]
 
@@ -30,26 +29,19 @@ def _synth(out: Path, seed: int, frames: int, sessions: int) -> None:
     generate.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
 
 
-def _cli(*args: str | Path) -> dict:
-    r = CliRunner().invoke(cli, [str(a) for a in args] + ["--json"])
-    assert r.exit_code == 0, r.output
-    return json.loads(r.stdout)
-
-
 @pytest.fixture(scope="module")
 def home(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("loc")
     _synth(root / "home", 0, 30, 2)
     _synth(root / "other", 7, 4, 1)
-    _cli("localize", "build-map", root / "home" / "session1", root / "map")
+    cli_json("localize", "build-map", root / "home" / "session1", root / "map")
     return root
 
 
 def test_second_drive_localizes(home: Path) -> None:
     q = home / "home" / "session2"
     out = home / "q_sift"
-    _cli("localize", "query", home / "map", q, out, "--matcher", "coplamatch", "--set", "frame_stride=3")
-    report = _cli("eval", "localize", out, q)
+    report = query_and_evaluate(home / "map", q, out, "--matcher", "coplamatch", "--set", "frame_stride=3")
     assert report["queries"] == report["matched_to_gt"] == 10
     assert report["recall_5cm_5deg"] >= 0.7
     assert report["localized_median_t_m"] < 0.01
@@ -65,9 +57,9 @@ def test_cross_detector_queries(home: Path) -> None:
     results = {}
     for matcher in ("ratio", "coplamatch"):
         out = home / f"q_akaze_{matcher}"
-        _cli("localize", "query", home / "map", q, out, "--detector", "akaze", "--matcher", matcher,
-             "--set", "frame_stride=3")  # fmt: skip
-        results[matcher] = _cli("eval", "localize", out, q)
+        results[matcher] = query_and_evaluate(
+            home / "map", q, out, "--detector", "akaze", "--matcher", matcher, "--set", "frame_stride=3"
+        )
     assert results["coplamatch"]["recall_5cm_5deg"] >= 0.5
     assert results["coplamatch"]["recall_5cm_5deg"] >= results["ratio"]["recall_5cm_5deg"] - 0.1
     table = pq.read_table(home / "q_akaze_coplamatch" / "localize" / "poses.parquet")
@@ -87,7 +79,7 @@ def test_unlocalizable_queries_say_why(home: Path) -> None:
             w.add_frame(k + 1, k + 1.0, f.T_world_cam, rgb=f.rgb, depth_m=f.depth)
     for matcher in ("ratio", "coplamatch"):
         out = home / f"q_bad_{matcher}"
-        _cli("localize", "query", home / "map", queries, out, "--matcher", matcher)
+        cli_json("localize", "query", home / "map", queries, out, "--matcher", matcher)
         rows = pq.read_table(out / "localize" / "poses.parquet").to_pylist()
         assert len(rows) == 1 + len(other)
         assert not any(r["localized"] for r in rows), [r["reason"] for r in rows]
@@ -117,13 +109,15 @@ def test_query_detector_keyframe_vectors_find_the_keyframes(home: Path) -> None:
     # SIFT-keypoint vectors only (query_vlads=false): ORB corners and BRISK keypoints give other words
     meta = json.loads((home / "map" / "localize_map" / "map.json").read_text())
     assert meta["retrieval_detectors"] == ["akaze", "brisk", "orb"]
-    _cli("localize", "build-map", home / "home" / "session1", home / "map_own", "--set", "query_vlads=false")
+    cli_json(
+        "localize", "build-map", home / "home" / "session1", home / "map_own", "--set", "query_vlads=false"
+    )
     q = home / "home" / "session2"
     localized = {}
     for name in ("map", "map_own"):
         for det in ("orb", "brisk"):
             out = home / f"q_{name}_{det}"
-            _cli("localize", "query", home / name, q, out, "--detector", det, "--matcher", "ratio")
-            localized[name, det] = _cli("eval", "localize", out, q)["recall_5cm_5deg"] * 30
+            report = query_and_evaluate(home / name, q, out, "--detector", det, "--matcher", "ratio")
+            localized[name, det] = report["recall_5cm_5deg"] * 30
     gained = sum(localized["map", d] - localized["map_own", d] for d in ("orb", "brisk"))
     assert gained >= 8, localized  # measured: 14 + 18 against 8 + 9 of 30 queries each

@@ -11,7 +11,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from pipelines.io.config import resolve_config
 from pipelines.io.scan_reader import Scan
@@ -20,20 +19,14 @@ from pipelines.localize.config import BUILD_CONFIG
 from pipelines.localize.mapdata import load_map
 from pipelines.synth import generate
 from pipelines.synth.presets import PRESETS, SPEC
-from semmap_cli.main import cli
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
 from tests.factories import make_scan
+from tests.localize_cli import cli_json, query_and_evaluate
 
 # exact depth (the truth of the points), exact poses, one look in both drives
 SYNTH = ["seed=0", "frames=30", "width=320", "height=240", 'poses="exact"', 'detector="none"',
          "sessions=2", "change=0.0", "appearance_seed=0", "texture_size=4096", "distinct_faces=true",
          "depth_noise=false"]  # fmt: skip
-
-
-def _cli(*args: str | Path) -> dict:
-    r = CliRunner().invoke(cli, [str(a) for a in args] + ["--json"])
-    assert r.exit_code == 0, r.output
-    return json.loads(r.stdout)
 
 
 def without_depth(src: Path, dst: Path) -> Path:
@@ -52,7 +45,7 @@ def home(tmp_path_factory: pytest.TempPathFactory) -> Path:
     generate.run(root / "home", resolve_config(SPEC, PRESETS, "home3", overrides=SYNTH), overwrite=True)
     without_depth(root / "home" / "session1", root / "nodepth")
     root.joinpath("build.json").write_text(
-        json.dumps(_cli("localize", "build-map", root / "nodepth", root / "map"))
+        json.dumps(cli_json("localize", "build-map", root / "nodepth", root / "map"))
     )
     return root
 
@@ -102,8 +95,7 @@ def test_triangulated_points_lie_on_the_scene(home: Path) -> None:
 def test_queries_localize_against_the_triangulated_map(home: Path) -> None:
     q = home / "home" / "session2"
     out = home / "q"
-    _cli("localize", "query", home / "map", q, out, "--matcher", "ratio", "--set", "frame_stride=3")
-    report = _cli("eval", "localize", out, q)
+    report = query_and_evaluate(home / "map", q, out, "--matcher", "ratio", "--set", "frame_stride=3")
     assert report["queries"] == report["matched_to_gt"] == 10
     assert report["recall_5cm_5deg"] >= 0.7
     assert report["recall_5m_10deg"] == report["localized_rate"]  # no confident wrong pose
