@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from eval.report import write_report
 from pipelines.core.categorical import entropy
@@ -38,6 +37,7 @@ from pipelines.errors import BadInputError, ConfigError
 from pipelines.io.artifacts import MANIFEST, read_manifest
 from pipelines.io.config import Param
 from pipelines.io.detections import NO_TRACK, THING, Detections, read_detections
+from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import DETECTIONS_PARQUET, GT_DIR, SCAN_JSON
 from pipelines.io.scan_reader import Scan
 
@@ -292,12 +292,7 @@ def load_prediction(pred: Path, truth: Scan) -> Prediction:
 
 
 def _read_table(path: Path, columns: list[str]) -> pa.Table:
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise BadInputError(path, "missing (the ground-truth scan needs it)") from None
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"unreadable ({str(exc).splitlines()[0]})") from None
+    table = read_table(path, missing="missing (the ground-truth scan needs it)", unreadable="unreadable")
     missing = [c for c in columns if c not in table.column_names]
     if missing:
         hint = " (made by an older `semmap synth`: generate the scan again)" if "box" in missing else ""

@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 import open3d as o3d
 import pyarrow as pa
-import pyarrow.parquet as pq
 from matplotlib.figure import Figure
 from scipy.spatial import cKDTree
 
@@ -48,6 +47,7 @@ from pipelines.core.voxel_hash import pack, voxel_centres, voxel_keys
 from pipelines.errors import BadInputError, ConfigError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.config import Param
+from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import GT_DIR
 from pipelines.io.scan_reader import Scan
 from pipelines.objects.schema import ACTIVE, OBJECTS_PARQUET, REMOVED
@@ -511,16 +511,7 @@ def find_objects_table(pred: Path) -> Path:
 
 
 def _read_table(path: Path, columns: list[str], what: str) -> pa.Table:
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise BadInputError(path, f"missing ({what})") from None
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"unreadable ({str(exc).splitlines()[0]})") from None
-    missing = [c for c in columns if c not in table.column_names]
-    if missing:
-        raise BadInputError(path, f"missing columns: {', '.join(missing)}")
-    return table
+    return read_table(path, columns, missing=f"missing ({what})", unreadable="unreadable")
 
 
 _KINDS = {  # numpy dtype of a column: the Arrow value types it accepts, and their name in messages

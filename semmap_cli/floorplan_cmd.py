@@ -47,9 +47,9 @@ def floorplan(
     opened = Scan.open(scan)
     result = run(opened, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"floor plan of {opened.meta.name} → {result.out_dir}"
-        + (" (up to date, skipped)" if result.skipped else ""),
+    ui.stage_summary(
+        f"floor plan of {opened.meta.name}",
+        result,
         [
             ("frames", f"{c.get('frames')} ({c.get('skipped_frames', 0)} skipped)"),
             ("walls", c.get("walls")),
@@ -61,4 +61,3 @@ def floorplan(
             ("time (s)", t.get("total")),
         ],
     )
-    ui.print_json(result.to_json())

@@ -86,9 +86,9 @@ def build_map(
     opened = Scan.open(scan)
     result = build.run(opened, map_root, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"localization map of {opened.meta.name} → {result.out_dir}"
-        + (" (up to date, skipped)" if result.skipped else ""),
+    ui.stage_summary(
+        f"localization map of {opened.meta.name}",
+        result,
         [
             ("keyframes", f"{c.get('keyframes')} ({c.get('skipped_frames', 0)} skipped)"),
             ("detector / descriptor", f"{c.get('detector')} / {c.get('descriptor')}"),
@@ -98,7 +98,6 @@ def build_map(
             ("time (s)", t.get("total")),
         ],
     )
-    ui.print_json(result.to_json())
 
 
 @localize.command(
@@ -155,9 +154,9 @@ def query_cmd(
     config = resolve_config(QUERY_CONFIG, QUERY_PRESETS, preset, config_file, sets)
     result = query.run(map_root, Scan.open(queries), out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"localization of {queries} → {result.out_dir}"
-        + (" (up to date, skipped)" if result.skipped else ""),
+    ui.stage_summary(
+        f"localization of {queries}",
+        result,
         [
             ("queries", f"{c.get('queries')} ({c.get('skipped_frames', 0)} skipped)"),
             ("localized", c.get("localized")),
@@ -168,4 +167,3 @@ def query_cmd(
             ("time (s)", t.get("total")),
         ],
     )  # fmt: skip
-    ui.print_json(result.to_json())

@@ -111,9 +111,9 @@ def objects(
     opened = Scan.open(scan)
     result = run(opened, out, config, ui.progress(), map_dir=map_dir, strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"object map of {opened.meta.name} → {result.out_dir}"
-        + (" (up to date, skipped)" if result.skipped else ""),
+    ui.stage_summary(
+        f"object map of {opened.meta.name}",
+        result,
         [
             ("backend / preset", f"{c.get('backend')} / {preset}"),
             ("session", c.get("session")),
@@ -130,4 +130,3 @@ def objects(
             ("time (s)", t.get("total")),
         ],
     )
-    ui.print_json(result.to_json())

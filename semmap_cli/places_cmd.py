@@ -84,10 +84,7 @@ def categorize(
     rows = [("places", f"{c.get('places')} (from {c.get('places_source')})"), ("objects", c.get("objects"))]
     rows += [(f"place {pid}", cat) for pid, cat in (c.get("categories") or {}).items()]
     rows.append(("time (s)", result.timings_s.get("total")))
-    ui.table(
-        f"places of {map_dir} → {result.out_dir}" + (" (up to date, skipped)" if result.skipped else ""), rows
-    )
-    ui.print_json(result.to_json())
+    ui.stage_summary(f"places of {map_dir}", result, rows)
 
 
 @places_group.command(

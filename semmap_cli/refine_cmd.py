@@ -53,9 +53,9 @@ def refine_detections(
     opened = Scan.open(scan)
     result = run(opened, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"refined detections of {opened.meta.name} → {result.out_dir}"
-        + (" (up to date, skipped)" if result.skipped else ""),
+    ui.stage_summary(
+        f"refined detections of {opened.meta.name}",
+        result,
         [
             ("frames", f"{c.get('frames')} ({c.get('skipped_frames', 0)} skipped)"),
             ("propagation", "plane at object depth" if c.get("depth") else "rotation only (no depth)"),
@@ -67,4 +67,3 @@ def refine_detections(
             ("time (s)", t.get("total")),
         ],
     )
-    ui.print_json(result.to_json())

@@ -16,6 +16,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from pipelines.errors import SemmapError
+from pipelines.io.stage import StageResult
 
 
 class Ui:
@@ -60,6 +61,13 @@ class Ui:
         for k, v in rows:
             t.add_row(k, _fmt(v))
         self.out.print(t)
+
+    def stage_summary(self, title: str, result: StageResult, rows: list[tuple[str, Any]]) -> None:
+        """A stage's summary table titled "TITLE → its output folder" (saying when it was up to date and
+        skipped), then with --json the stage's result."""
+        skipped = " (up to date, skipped)" if result.skipped else ""
+        self.table(f"{title} → {result.out_dir}{skipped}", rows)
+        self.print_json(result.to_json())
 
     def print_json(self, data: Any) -> None:
         if self.as_json:

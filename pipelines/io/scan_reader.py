@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import is_rigid
 from pipelines.errors import BadInputError, BrokenFrameError
 from pipelines.io.images import read_depth, read_rgb
 from pipelines.io.parallel import bounded_map, default_workers, keep_frame_memory
+from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import (
     DETECTIONS_PARQUET,
     FRAMES_COLUMN_TYPES,
@@ -229,15 +229,7 @@ def _is_covariance(cov: np.ndarray) -> bool:
 
 
 def _read_frames_table(path: Path) -> pa.Table:
-    if not path.is_file():
-        raise BadInputError(path, "missing")
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"unreadable Parquet ({str(exc).splitlines()[0]})") from None
-    missing = [c for c in _REQUIRED_COLUMNS if c not in table.column_names]
-    if missing:
-        raise BadInputError(path, f"missing columns: {', '.join(missing)}")
+    table = read_table(path, _REQUIRED_COLUMNS)
     problem = column_type_problem(table.schema, FRAMES_COLUMN_TYPES)
     if problem is not None:
         raise BadInputError(path, problem)

@@ -18,8 +18,9 @@ import pyarrow.parquet as pq
 import pycolmap
 
 from pipelines.core.camera import PinholeCamera
-from pipelines.core.se3 import invert_T
+from pipelines.core.colmap import cam_from_world, colmap_camera
 from pipelines.errors import BadInputError
+from pipelines.io.parquet import read_table
 from pipelines.localize.features import unit
 from pipelines.localize.planes import Plane
 
@@ -121,13 +122,8 @@ def export_colmap(m: LocalMap, out: Path) -> None:
     """The map as a COLMAP binary model: PINHOLE camera, keyframes as images (name = scan frame id),
     every map point a 3D point observed once, by its keyframe keypoint."""
     out.mkdir(parents=True, exist_ok=True)
-    c = m.camera
     rec = pycolmap.Reconstruction()
-    rec.add_camera_with_trivial_rig(
-        pycolmap.Camera(
-            model="PINHOLE", width=c.width, height=c.height, params=[c.fx, c.fy, c.cx, c.cy], camera_id=1
-        )
-    )
+    rec.add_camera_with_trivial_rig(colmap_camera(m.camera, camera_id=1))
     start = m.kf_start
     for k in range(len(m.kf_frame)):
         rows = slice(start[k], start[k + 1])
@@ -137,7 +133,7 @@ def export_colmap(m: LocalMap, out: Path) -> None:
             camera_id=1,
             image_id=k + 1,
         )
-        rec.add_image_with_trivial_frame(image, pycolmap.Rigid3d(invert_T(m.kf_pose[k])[:3]))
+        rec.add_image_with_trivial_frame(image, cam_from_world(m.kf_pose[k]))
         for j, xyz in enumerate(m.pt_xyz[rows]):
             track = pycolmap.Track()
             track.add_element(k + 1, j)
@@ -163,7 +159,7 @@ def load_map(path: Path) -> LocalMap:
         raise BadInputError(meta_path, f"unreadable JSON ({exc})") from None
     if meta.get("format") != FORMAT:
         raise BadInputError(meta_path, f"unknown map format {meta.get('format')!r} (expected {FORMAT!r})")
-    kf, pts, planes, voc = (_read(d / name) for name in (KEYFRAMES, POINTS, PLANES, VOCABULARY))
+    kf, pts, planes, voc = (read_table(d / name) for name in (KEYFRAMES, POINTS, PLANES, VOCABULARY))
     try:
         m = LocalMap(
             detector=meta["detector"],
@@ -198,15 +194,6 @@ def load_map(path: Path) -> LocalMap:
     if np.any(np.diff(m.pt_keyframe) < 0):
         raise BadInputError(d / POINTS, "rows must be sorted by keyframe")
     return m
-
-
-def _read(path: Path) -> pa.Table:
-    if not path.is_file():
-        raise BadInputError(path, "missing")
-    try:
-        return pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"unreadable Parquet ({str(exc).splitlines()[0]})") from None
 
 
 def _matrix(table: pa.Table, column: str, dtype: type) -> np.ndarray:

@@ -125,12 +125,12 @@ def match_coplamatch(
     hypotheses = 0
     groups = cand.keyframe.astype(np.int64) * (int(cand.plane.max()) + 2) + cand.plane
     ids, counts = np.unique(groups[cand.plane >= 0], return_counts=True)
-    label = np.full(len(q_xy), -1) if q_region is None else np.asarray(q_region)
+    label = None if q_region is None else np.asarray(q_region)
     for g in ids[counts >= config["plane_min_points"]]:
         cols = np.flatnonzero(groups == g)
         # a map plane is paired with a query plane only where enough of its points' most similar
         # keypoints fall in it
-        hits = np.bincount(label[best[cols]] + 1, minlength=int(label.max()) + 2)
+        hits = None if label is None else np.bincount(label[best[cols]] + 1, minlength=int(label.max()) + 2)
         for region in regions:
             if region.rows is not None and hits[region.label + 1] < config["homography_min_inliers"]:
                 continue

@@ -10,6 +10,7 @@ import numpy as np
 import pycolmap
 
 from pipelines.core.camera import PinholeCamera
+from pipelines.core.colmap import cam_from_world, colmap_camera, world_cam
 from pipelines.core.se3 import invert_T
 
 
@@ -17,13 +18,6 @@ from pipelines.core.se3 import invert_T
 class PoseEstimate:
     T_world_cam: np.ndarray
     inliers: np.ndarray  # (M,) bool over the correspondences
-
-
-def colmap_camera(camera: PinholeCamera) -> pycolmap.Camera:
-    return pycolmap.Camera(
-        model="PINHOLE", width=camera.width, height=camera.height,
-        params=[camera.fx, camera.fy, camera.cx, camera.cy],
-    )  # fmt: skip
 
 
 def estimate_pose(
@@ -43,9 +37,7 @@ def estimate_pose(
     )
     if result is None:
         return None
-    T_cam_world = np.eye(4)
-    T_cam_world[:3] = result["cam_from_world"].matrix()
-    return PoseEstimate(invert_T(T_cam_world), np.asarray(result["inlier_mask"], bool))
+    return PoseEstimate(world_cam(result["cam_from_world"]), np.asarray(result["inlier_mask"], bool))
 
 
 def reprojection_error(
@@ -107,19 +99,14 @@ def refine_pose(
 ) -> np.ndarray:
     """pycolmap's non-linear refinement (robust Cauchy loss) of a pose from correspondences already
     known to agree with it; the pose itself if the refinement fails."""
-    T_cam_world = invert_T(T_world_cam)
     result = pycolmap.refine_absolute_pose(
-        pycolmap.Rigid3d(T_cam_world[:3]),
+        cam_from_world(T_world_cam),
         np.ascontiguousarray(xy, np.float64),
         np.ascontiguousarray(xyz, np.float64),
         np.ones(len(xy), bool),
         colmap_camera(camera),
     )
-    if result is None:
-        return T_world_cam
-    T = np.eye(4)
-    T[:3] = result["cam_from_world"].matrix()
-    return invert_T(T)
+    return T_world_cam if result is None else world_cam(result["cam_from_world"])
 
 
 def quick_pose(

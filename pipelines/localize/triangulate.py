@@ -29,6 +29,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from pipelines.core.camera import PinholeCamera
+from pipelines.core.colmap import cam_from_world, colmap_camera
 from pipelines.core.se3 import invert_T
 from pipelines.localize.matchers import Candidates, Similarity, match_nn
 
@@ -166,13 +167,8 @@ def _triangulate_tracks(
     """Per observation row (pixel `xy` in keyframe `kf`, rows grouped by track from `first`): its
     track's world point, and whether the row is kept (a RANSAC inlier of a track that passes
     `_geometry_ok`)."""
-    cam = pycolmap.Camera(
-        model="PINHOLE",
-        width=camera.width,
-        height=camera.height,
-        params=[camera.fx, camera.fy, camera.cx, camera.cy],
-    )
-    cam_from_world = [pycolmap.Rigid3d(invert_T(T)[:3]) for T in T_world_cam]
+    cam = colmap_camera(camera)
+    poses = [cam_from_world(T) for T in T_world_cam]
     options = pycolmap.EstimateTriangulationOptions()
     options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
     options.ransac.max_error = config["triangulate_max_error_px"]
@@ -182,7 +178,7 @@ def _triangulate_tracks(
     inlier = np.zeros(len(kf), bool)
     for a, b in itertools.pairwise(first.tolist()):
         result = pycolmap.estimate_triangulation(
-            xy[a:b], [cam_from_world[k] for k in kf[a:b]], [cam] * (b - a), options
+            xy[a:b], [poses[k] for k in kf[a:b]], [cam] * (b - a), options
         )
         if result is not None:
             xyz[a:b] = result["xyz"]

@@ -21,6 +21,7 @@ import pyarrow.parquet as pq
 
 from pipelines.core.categorical import entropy, normalize
 from pipelines.errors import BadInputError
+from pipelines.io.parquet import read_table
 from pipelines.objects.schema import ACTIVE, OBJECTS_SCHEMA, REMOVED
 
 OTHER = "other"
@@ -108,15 +109,12 @@ def write_objects(path: Path, objects: list[MapObject], labels: list[str]) -> No
 def read_objects(path: Path, n_entries: int) -> list[MapObject]:
     """Load an objects.parquet; BadInputError names the file when it is unreadable, malformed or made
     with another label set (`n_entries` = K + 1)."""
-    if not path.is_file():
-        raise BadInputError(path, "missing (expected the objects.parquet of an earlier `semmap objects`)")
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"unreadable objects table ({str(exc).splitlines()[0]})") from None
-    missing = [c for c in OBJECTS_SCHEMA.names if c not in table.column_names]
-    if missing:
-        raise BadInputError(path, f"missing columns: {', '.join(missing)}")
+    table = read_table(
+        path,
+        OBJECTS_SCHEMA.names,
+        missing="missing (expected the objects.parquet of an earlier `semmap objects`)",
+        unreadable="unreadable objects table",
+    )
     rows = table.select(OBJECTS_SCHEMA.names).to_pylist()
     out = []
     for i, r in enumerate(rows):

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import shapely
 
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST
+from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import SCAN_JSON
 from pipelines.places.geometry import Places, subtract_intervals
 
@@ -39,12 +39,7 @@ class MappedObjects:
 
 
 def _read(path: Path, columns: list[str]) -> pa.Table:
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise BadInputError(path, "missing") from None
-    except (OSError, pa.ArrowInvalid) as exc:
-        raise BadInputError(path, f"not a Parquet table ({exc})") from None
+    table = read_table(path, unreadable="not a Parquet table")
     missing = [c for c in columns if c not in table.column_names]
     if missing:
         raise BadInputError(path, f"missing column {missing[0]!r}")

@@ -12,10 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError
+from pipelines.io.parquet import read_table
 
 _MOVE_M = 0.02  # shorter displacements keep the previous heading
 
@@ -71,12 +70,7 @@ def resample(t: np.ndarray, xy: np.ndarray, step_s: float) -> RobotPath:
 def load_path(path: str | Path, step_s: float) -> RobotPath:
     """A path table, or a poses table (timestamp, T_world_cam) resampled every step_s."""
     path = Path(path)
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise BadInputError(path, "missing") from None
-    except (OSError, pa.ArrowInvalid) as exc:
-        raise BadInputError(path, f"not a Parquet table ({exc})") from None
+    table = read_table(path, unreadable="not a Parquet table")
     cols = set(table.column_names)
     if {"t", "x", "y", "yaw"} <= cols:
         t, x, y, yaw = (table[c].to_numpy().astype(np.float64) for c in ("t", "x", "y", "yaw"))

@@ -18,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError
+from pipelines.io.parquet import read_table
 from pipelines.runner.run import RUN_STAGE, ScanRun
 
 SCHEMA = pa.schema(
@@ -75,12 +76,9 @@ def run_rows(run_id: str, time: datetime, revision: str, results: Iterable[ScanR
 def read_history(path: str | Path) -> pa.Table:
     """The whole history; BadInputError naming the file when it is not one."""
     path = Path(path)
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise BadInputError(path, "missing (a history is written by `semmap batch`)") from None
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"not a Parquet file ({str(exc).splitlines()[0]})") from None
+    table = read_table(
+        path, missing="missing (a history is written by `semmap batch`)", unreadable="not a Parquet file"
+    )
     missing = [n for n in SCHEMA.names if n not in table.column_names]
     if missing:
         raise BadInputError(path, f"not a semmap history (no column {missing[0]!r})")

@@ -15,7 +15,7 @@ import numpy as np
 import pycolmap
 
 from pipelines.core.camera import PinholeCamera
-from pipelines.core.se3 import invert_T
+from pipelines.core.colmap import world_cam
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param
 from pipelines.io.importers.common import SourceFrame, SourceScan
@@ -83,7 +83,7 @@ def open_source(src: Path, config: dict) -> SourceScan:
         SourceFrame(
             frame=im.image_id,
             timestamp=float(k),
-            T_world_cam=invert_T(np.vstack([im.cam_from_world().matrix(), [0.0, 0.0, 0.0, 1.0]])),
+            T_world_cam=world_cam(im.cam_from_world()),
             rgb=images / im.name,
             depth=None,
             pose_source=f"{folder} (image {im.image_id} {im.name})",
