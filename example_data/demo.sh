@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # `make demo`: everything semmap can do, on the committed example scan. Each stage joins when it lands.
+# Everything it writes lies under OUT (default out/demo; `make demo DEMO_OUT=DIR`); nothing else changes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/demo}
@@ -40,8 +41,18 @@ echo "floor plan drawings: $OUT/floorplan/floorplan.svg, $OUT/floorplan/floorpla
 echo "== semmap run example_data/pipeline_home.toml $SCAN $OUT/run (every stage and evaluation from one pipeline file)"
 "$SEMMAP" run example_data/pipeline_home.toml "$SCAN" "$OUT/run" --force
 echo "== semmap batch + semmap report (the nightly job on dask: history and HTML report)"
-"$SEMMAP" batch example_data/batch_home.toml --workers 2
-"$SEMMAP" report out/batch-home/history.parquet "$OUT/report"
+# example_data/batch_home.toml's pipeline over the example scan, written under $OUT with a history of
+# this demo run alone (a nightly job keeps appending to one history; the demo starts a fresh one)
+mkdir -p "$OUT/batch"
+rm -f "$OUT/batch/history.parquet"
+cat > "$OUT/batch/batch.toml" <<BATCH
+pipeline = "$PWD/example_data/pipeline_home.toml"
+scans = ["$PWD/$SCAN"]
+output = "."
+history = "history.parquet"
+BATCH
+"$SEMMAP" batch "$OUT/batch/batch.toml" --workers 2
+"$SEMMAP" report "$OUT/batch/history.parquet" "$OUT/report"
 echo "report: $OUT/report/report.html"
 
 echo "== semmap objects $SCAN $OUT (LTC-Mapping: 3D boxes with corner visibility flags, duplicates merged, classes fused)"
