@@ -20,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
+from matplotlib.figure import Figure
 from scipy.optimize import linear_sum_assignment
 from shapely.geometry import Polygon
 
+from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 
 MAX_ANGLE_DEG = 5.0
@@ -298,28 +300,43 @@ def evaluate(pred: Plan, gt: Plan) -> dict:
     return report
 
 
-def plot_overlay(pred: Plan, gt: Plan):
-    """Top view of the prediction (colour) over the ground truth (grey): walls, openings, rooms."""
-    from matplotlib.figure import Figure
+_GT_ROOM, _GT_WALL, _GT_DOOR, _GT_WINDOW = "#eeeeee", "#999999", "#f5c08a", "#a9c8ff"
+_ROOM, _WALL, _WALL_DEFAULT, _DOOR, _WINDOW = "#2ca02c", "#d62728", "#ff9896", "#8c4a00", "#0047b3"
+OVERLAY_LEGEND = [
+    Key("truth: room", "patch", {"fc": _GT_ROOM}),
+    Key("truth: wall (width ∝ thickness)", "line", {"color": _GT_WALL, "lw": 4}),
+    Key("truth: door", "line", {"color": _GT_DOOR, "lw": 6}),
+    Key("truth: window", "line", {"color": _GT_WINDOW, "lw": 6}),
+    Key("predicted room", "line", {"color": _ROOM, "lw": 1.0, "ls": "--"}),
+    Key("predicted wall, measured thickness", "line", {"color": _WALL, "lw": 1.6}),
+    Key("predicted wall, default thickness", "line", {"color": _WALL_DEFAULT, "lw": 1.6}),
+    Key("predicted door", "line", {"color": _DOOR, "lw": 3}),
+    Key("predicted window", "line", {"color": _WINDOW, "lw": 3}),
+]
 
+
+def plot_overlay(pred: Plan, gt: Plan) -> Figure:
+    """Top view of the prediction (colour) over the ground truth (grey): walls, openings, rooms, with
+    the legend of every colour."""
     fig = Figure(figsize=(8, 8))
     ax = fig.add_subplot()
     for g in gt.rooms:
-        ax.fill(*np.vstack([g, g[:1]]).T, color="#eeeeee", zorder=0)
+        ax.fill(*np.vstack([g, g[:1]]).T, color=_GT_ROOM, zorder=0)
     for q in gt.walls:
-        _plot_quad(ax, q, "#999999", max(q.thickness * 40, 1.0), 1)
+        _plot_quad(ax, q, _GT_WALL, max(q.thickness * 40, 1.0), 1)
     for q in gt.openings:
-        _plot_quad(ax, q, "#f5c08a" if q.kind == "door" else "#a9c8ff", 6, 2)
+        _plot_quad(ax, q, _GT_DOOR if q.kind == "door" else _GT_WINDOW, 6, 2)
     for p in pred.rooms:
-        ax.plot(*np.vstack([p, p[:1]]).T, color="#2ca02c", lw=1.0, ls="--", zorder=3)
+        ax.plot(*np.vstack([p, p[:1]]).T, color=_ROOM, lw=1.0, ls="--", zorder=3)
     for q in pred.walls:
-        _plot_quad(ax, q, "#d62728" if q.thickness_observed else "#ff9896", 1.6, 4, capstyle="projecting")
+        _plot_quad(ax, q, _WALL if q.thickness_observed else _WALL_DEFAULT, 1.6, 4, capstyle="projecting")
     for q in pred.openings:
-        _plot_quad(ax, q, "#8c4a00" if q.kind == "door" else "#0047b3", 3, 5)
+        _plot_quad(ax, q, _DOOR if q.kind == "door" else _WINDOW, 3, 5)
     ax.set_aspect("equal")
     ax.set_title("prediction (colour) over ground truth (grey)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+    legend(ax, OVERLAY_LEGEND)
     return fig
 
 

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 
 from eval.report import write_report
 from pipelines.core.se3 import project_to_so3
+from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 
 STAGE_DIR, POSES = "localize", "poses.parquet"
@@ -143,19 +144,30 @@ def _quantile(x: np.ndarray, q: float) -> float:
     return float(np.quantile(x, q)) if len(x) else float("nan")
 
 
+_CURVE, _MARK = "tab:blue", "0.4"
+_MARKED = "recall_5cm_5deg"  # the recall key whose thresholds the plot marks
+
+
 def plot_cumulative(dt: np.ndarray, dr: np.ndarray) -> Figure:
-    """Share of queries (failures included) within each translation and rotation error."""
+    """Share of queries (failures included) within each translation and rotation error, with the
+    thresholds of the headline recall key marked."""
     fig = Figure(figsize=(9, 3.5))
     n = max(len(dt), 1)
-    for ax, err, label, top in ((fig.add_subplot(121), dt * 100, "translation error (cm)", 50.0),
-                                (fig.add_subplot(122), dr, "rotation error (deg)", 10.0)):  # fmt: skip
+    t_mark, r_mark, key = next(t for t in THRESHOLDS if t[2] == _MARKED)
+    panels = ((fig.add_subplot(121), dt * 100, "translation error (cm)", 50.0, 100 * t_mark),
+              (fig.add_subplot(122), dr, "rotation error (deg)", 10.0, r_mark))  # fmt: skip
+    for ax, err, label, top, mark in panels:
         x = np.sort(err[np.isfinite(err)])
-        ax.step(np.concatenate([[0], x]), np.arange(len(x) + 1) / n, where="post")
+        ax.step(np.concatenate([[0], x]), np.arange(len(x) + 1) / n, where="post", color=_CURVE)
+        ax.axvline(mark, color=_MARK, ls="--", lw=0.8)
         ax.set_xlim(0, top)
         ax.set_ylim(0, 1)
         ax.set_xlabel(label)
         ax.set_ylabel("share of queries")
         ax.grid(alpha=0.3)
+    keys = [Key(f"{len(dt)} queries (failures never count)", "line", {"color": _CURVE}),
+            Key(f"threshold of {key}", "line", {"color": _MARK, "ls": "--", "lw": 0.8})]  # fmt: skip
+    legend(ax, keys, inside="lower right")
     fig.tight_layout()
     return fig
 

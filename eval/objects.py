@@ -44,6 +44,7 @@ from eval.floorplan import GT_FLOORPLAN, load_ground_truth
 from eval.report import write_report
 from pipelines.core.boxes3d import box_corners, box_volume, intersection_volume, iou_matrix, points_in_box
 from pipelines.core.voxel_hash import pack, voxel_centres, voxel_keys
+from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError, ConfigError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.config import Param
@@ -770,7 +771,8 @@ def plot_top_view(ev: Evaluation) -> Figure:
     when GT has gt/floorplan.json."""
     fig = Figure(figsize=(9, 8))
     ax = fig.add_subplot()
-    if (ev.truth.root / GT_FLOORPLAN).is_file():
+    walls = (ev.truth.root / GT_FLOORPLAN).is_file()
+    if walls:
         for w in load_ground_truth(ev.truth.root).walls:
             ax.plot(*np.stack([w.start, w.end]).T, color="#666666", lw=max(w.thickness * 20, 1.0), zorder=1)
     gt = ev.truth.objects
@@ -789,11 +791,16 @@ def plot_top_view(ev: Evaluation) -> Figure:
     for ch in ev.truth.changes or []:
         if ch.get("old_centre") is not None:
             ax.plot(*ch["old_centre"][:2], marker="x", color="black", ms=6, zorder=5)
-    handles = [ax.plot([], [], color=c, label=k)[0] for k, c in OUTCOME_COLOURS.items()]
-    handles += [ax.fill([], [], facecolor="#dddddd", edgecolor="#999999", label="truth")[0]]
-    handles += [ax.plot([], [], color="#aaaaaa", ls=":", label="ignored truth")[0]]
-    handles += [ax.plot([], [], color="black", ls="--", lw=0.8, label="removed")[0]]
-    ax.legend(handles=handles, loc="upper right", fontsize=7)
+    keys = [Key(k, "line", {"color": c, "lw": 1.3}) for k, c in OUTCOME_COLOURS.items()]
+    keys += [
+        Key("truth", "patch", {"fc": "#dddddd", "ec": "#999999", "lw": 1.5}),
+        Key("ignored truth", "line", {"color": "#aaaaaa", "ls": ":"}),
+        Key("removed from the map", "line", {"color": "black", "ls": "--", "lw": 0.8}),
+        Key("old centre of a changed object", "marker", {"marker": "x", "color": "black", "ms": 6}),
+    ]
+    if walls:
+        keys.append(Key("wall (truth)", "line", {"color": "#666666", "lw": 3}))  # fmt: skip
+    legend(ax, keys, title="map box: outcome")
     ax.set_aspect("equal")
     ax.set_title("object map (colour, outcome at IoU 0.5) over ground truth (grey)")
     ax.set_xlabel("x (m)")

@@ -20,6 +20,8 @@ from collections.abc import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
+from pipelines.draw import Key, legend
+
 Trace = Mapping[str, np.ndarray]
 HEADLINE = ("final_accuracy", "mean_accuracy", "time_to_correct_s", "distance_to_correct_m")
 
@@ -109,7 +111,10 @@ def plot(traces: Mapping[str, Trace]) -> Figure:
         axes[-1].plot(*accuracy_over_time(tr), label=name)
     axes[-1].set_ylabel("mean acc.")
     axes[-1].set_xlabel("time (s)")
-    axes[-1].legend(fontsize=7, ncol=len(traces))
-    fig.suptitle("current place right (green) / wrong (red); lines: entering a place")
+    axes[-1].legend(fontsize=7, ncol=len(traces), title="policy", title_fontsize=7)
+    legend(axes[0], [Key("current place right", "patch", {"fc": "tab:green", "alpha": 0.6}),
+                     Key("current place wrong", "patch", {"fc": "tab:red", "alpha": 0.4}),
+                     Key("entering a place", "line", {"color": "k", "lw": 0.5})])  # fmt: skip
+    fig.suptitle("the current place's category over time, per pan policy")
     fig.tight_layout()
     return fig

@@ -9,10 +9,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
 from matplotlib.figure import Figure
+
+from pipelines.draw import save
 
 REPORT_JSON, REPORT_MD = "report.json", "report.md"
 
@@ -84,5 +83,5 @@ def write_report(
         lines += ["", f"![{name}]({name}.png)"]
     (out_dir / REPORT_MD).write_text("\n".join(lines) + "\n")
     for name, fig in dict(figures).items():
-        fig.savefig(out_dir / f"{name}.png", dpi=110)
+        save(fig, out_dir / f"{name}.png", dpi=110)
     return clean

@@ -5,16 +5,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+import shapely
 import trimesh
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as MplPolygon
 
+from pipelines.draw import Key, legend, place_labels, save
 from pipelines.floorplan.refine import FloorPlan, PlanWall
 
 WALLS, OPENINGS, ROOMS = "walls.parquet", "openings.parquet", "rooms.parquet"
@@ -122,34 +122,38 @@ def wall_mesh(plan: FloorPlan) -> trimesh.Trimesh:
     return trimesh.util.concatenate(meshes) if meshes else trimesh.Trimesh()
 
 
-def draw_top_view(plan: FloorPlan, ax: plt.Axes) -> None:
-    """Rooms (filled, labelled), walls with their thickness, doors (brown) and windows (blue)."""
+WALL_OBSERVED, WALL_DEFAULT, DOOR, WINDOW, ROOM = "#333333", "#888888", "#b5651d", "#1f77ff", "#e8f0fa"
+LEGEND = [
+    Key("wall, measured thickness", "patch", {"fc": WALL_OBSERVED, "ec": "#111111", "lw": 0.3}),
+    Key("wall, default thickness", "patch", {"fc": WALL_DEFAULT, "ec": "#111111", "lw": 0.3}),
+    Key("door", "line", {"color": DOOR, "lw": 3.5}),
+    Key("window", "line", {"color": WINDOW, "lw": 3.5}),
+    Key("room (id, area)", "patch", {"fc": ROOM, "ec": "none"}),
+]
+
+
+def draw_top_view(plan: FloorPlan, ax: Axes) -> None:
+    """Rooms (filled, labelled with id and area), walls as bands of their thickness (dark: measured,
+    grey: the default), doors and windows along them, and the legend of all of it."""
     for r in plan.rooms:
-        ax.add_patch(MplPolygon(r.polygon, closed=True, facecolor="#e8f0fa", edgecolor="none", zorder=0))
-        c = r.polygon.mean(axis=0)
-        ax.text(
-            c[0], c[1], f"room {r.id}\n{r.area:.1f} m²", ha="center", va="center", fontsize=7, color="#345"
-        )
+        ax.add_patch(MplPolygon(r.polygon, closed=True, facecolor=ROOM, edgecolor="none", zorder=0))
     for w in plan.walls:
         u = (w.end - w.start) / max(w.length, 1e-9)
         nv = np.array([-u[1], u[0]]) * w.thickness.value / 2
         quad = [w.start + nv, w.end + nv, w.end - nv, w.start - nv]
-        style = {"facecolor": "#333" if w.thickness.observed else "#888", "edgecolor": "#111", "lw": 0.3}
-        ax.add_patch(MplPolygon(quad, closed=True, zorder=2, **style))
+        fill = WALL_OBSERVED if w.thickness.observed else WALL_DEFAULT
+        ax.add_patch(MplPolygon(quad, closed=True, zorder=2, facecolor=fill, edgecolor="#111111", lw=0.3))
         for o in w.openings:
-            colour = "#b5651d" if o.kind == "door" else "#1f77ff"
-            ax.plot(
-                [o.start[0], o.end[0]],
-                [o.start[1], o.end[1]],
-                color=colour,
-                lw=3.5,
-                zorder=3,
-                solid_capstyle="butt",
-            )
+            ax.plot(*np.stack([o.start, o.end]).T, color=DOOR if o.kind == "door" else WINDOW, lw=3.5,
+                    zorder=3, solid_capstyle="butt")  # fmt: skip
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+    legend(ax, LEGEND)
+    anchors = [shapely.Polygon(r.polygon).representative_point().coords[0] for r in plan.rooms]
+    texts = [f"room {r.id}\n{r.area:.1f} m²" for r in plan.rooms]
+    place_labels(ax, anchors, texts, fontsize=9, color="#334455")
 
 
 def write_artifacts(plan: FloorPlan, out: Path) -> None:
@@ -158,11 +162,10 @@ def write_artifacts(plan: FloorPlan, out: Path) -> None:
     pq.write_table(openings_table(plan), out / OPENINGS)
     pq.write_table(rooms_table(plan), out / ROOMS)
     wall_mesh(plan).export(out / MESH)
-    fig, ax = plt.subplots(figsize=(8, 8))
-    draw_top_view(plan, ax)
+    fig = Figure(figsize=(8, 8))
+    ax = fig.add_subplot()
     ax.set_title(
         f"floor plan: {len(plan.walls)} walls, {len(plan.openings)} openings, {len(plan.rooms)} rooms"
     )
-    fig.savefig(out / SVG)
-    fig.savefig(out / PNG, dpi=100)
-    plt.close(fig)
+    draw_top_view(plan, ax)
+    save(fig, out / SVG, out / PNG)

@@ -10,16 +10,16 @@ import struct
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import trimesh
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as MplPolygon
 
 from pipelines.core.boxes3d import box_corners
+from pipelines.draw import Key, legend, place_labels, save
 from pipelines.objects.model import MapObject, entry_names, write_objects
 from pipelines.objects.schema import OBJECTS_PARQUET
 
@@ -38,7 +38,7 @@ _BOX_FACES = np.array([
 
 def class_colour(label_index: int) -> np.ndarray:
     """RGB in [0, 1] of a class, stable across maps (matplotlib's tab20 by label index)."""
-    return np.asarray(plt.get_cmap("tab20")(label_index % 20)[:3])
+    return np.asarray(matplotlib.colormaps["tab20"](label_index % 20)[:3])
 
 
 def empty_glb() -> bytes:
@@ -66,27 +66,42 @@ def associations_table(links: list[tuple[int, int, int]], session: int) -> pa.Ta
     return pa.Table.from_arrays([pa.array(c, pa.int32()) for c in cols], schema=ASSOCIATIONS_SCHEMA)
 
 
-def draw_walls(ax: plt.Axes, walls_path: Path) -> None:
+WALL_GREY = "0.55"
+
+
+def draw_walls(ax: Axes, walls_path: Path) -> None:
     """The floor plan's walls as grey bands of their thickness."""
     walls = pq.read_table(walls_path, columns=["start", "end", "thickness_m"]).to_pylist()
     for w in walls:
         a, b = np.asarray(w["start"]), np.asarray(w["end"])
         d = b - a
         n = np.array([-d[1], d[0]]) / max(np.linalg.norm(d), 1e-9) * w["thickness_m"] / 2
-        ax.add_patch(MplPolygon([a + n, b + n, b - n, a - n], closed=True, color="0.55", lw=0))
+        ax.add_patch(MplPolygon([a + n, b + n, b - n, a - n], closed=True, color=WALL_GREY, lw=0))
 
 
-def draw_top_view(ax: plt.Axes, objects: list[MapObject], names: list[str]) -> None:
-    """Footprints: active objects filled in their class colour (opacity by score) and labelled, removed
-    ones as dashed outlines."""
+def draw_top_view(ax: Axes, objects: list[MapObject], names: list[str], walls: bool) -> None:
+    """Footprints: active objects filled in their class colour (opacity by score) and labelled without
+    overlaps, removed ones as dashed outlines; a legend of the classes shown and of the markers."""
+    active = [o for o in objects if o.active]
     for o in objects:
         fp = box_corners(*o.box)[:4, :2]
         colour = class_colour(o.label_index)
         if o.active:
             ax.add_patch(MplPolygon(fp, closed=True, fc=(*colour, 0.25 + 0.6 * o.score), ec=colour, lw=1))
-            ax.text(*o.centre[:2], names[o.label_index], fontsize=5, ha="center", va="center")
         else:
             ax.add_patch(MplPolygon(fp, closed=True, fill=False, ec="0.3", lw=0.8, ls="--"))
+    ax.autoscale_view()
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    classes = sorted({o.label_index for o in active}, key=lambda k: names[k])
+    keys = [Key(names[k], "patch", {"fc": (*class_colour(k), 0.6), "ec": class_colour(k)}) for k in classes]
+    keys.append(Key("removed (moved away)", "patch", {"fill": False, "ec": "0.3", "ls": "--"}))
+    if walls:
+        keys.append(Key("wall (floor plan)", "patch", {"fc": WALL_GREY, "lw": 0}))
+    legend(ax, keys, title="class (opacity: score)")
+    by_score = sorted(active, key=lambda o: -o.score)  # the surest objects get the best label spots
+    place_labels(ax, [o.centre[:2] for o in by_score], [names[o.label_index] for o in by_score], fontsize=6)
 
 
 def write_artifacts(
@@ -107,15 +122,10 @@ def write_artifacts(
         trimesh.Scene([mesh]).export(out / GLB)
     else:  # trimesh refuses to export an empty scene; every map still gets the same files
         (out / GLB).write_bytes(empty_glb())
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig = Figure(figsize=(8, 8))
+    ax = fig.add_subplot()
+    ax.set_title(f"objects: {len(active)} in the map, {len(objects) - len(active)} removed (dashed)")
     if walls_path is not None:
         draw_walls(ax, walls_path)
-    draw_top_view(ax, objects, entry_names(labels))
-    ax.autoscale_view()
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    n_removed = len(objects) - len(active)
-    ax.set_title(f"objects: {len(active)} in the map, {n_removed} removed (dashed)")
-    fig.savefig(out / PNG, dpi=150)
-    plt.close(fig)
+    draw_top_view(ax, objects, entry_names(labels), walls=walls_path is not None)
+    save(fig, out / PNG, dpi=150)

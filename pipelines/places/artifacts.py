@@ -1,9 +1,9 @@
-"""What the places stage writes: places.parquet (one row per place) and floorplan.svg (the floor plan with
-every place's name), and the views table of `plan-views` (schemas in docs/artifacts.md)."""
+"""What the places stage writes: places.parquet (one row per place) and floorplan.svg / floorplan.png (the
+floor plan with every place's category), and the views table of `plan-views` (schemas in
+docs/artifacts.md)."""
 
 from __future__ import annotations
 
-import html
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,10 +11,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import shapely
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon as MplPolygon
 
+from pipelines.draw import Key, legend, place_labels, save
 from pipelines.places.geometry import Places
 
-PLACES_PARQUET, FLOORPLAN_SVG = "places.parquet", "floorplan.svg"
+PLACES_PARQUET, FLOORPLAN_SVG, FLOORPLAN_PNG = "places.parquet", "floorplan.svg", "floorplan.png"
 PLACES_SCHEMA = pa.schema([
     pa.field("place", pa.int32(), nullable=False),
     pa.field("name", pa.string(), nullable=True),
@@ -75,10 +78,16 @@ def write_views(path: Path, t: np.ndarray, xy: np.ndarray, yaw: np.ndarray, pan:
 
 
 _PALETTE = ("#f6d6a8", "#cfe3f7", "#d9f2d0", "#f2d0e4", "#e0d7f5", "#fbe9b7", "#dddddd", "#c9eee9")
+_UNKNOWN, _WALL, _OBJECT = "#ffffff", "#222222", "#c0392b"
 
 
-def write_svg(
-    path: Path,
+def category_colour(categories: list[str], category: str | None) -> str:
+    """A place's fill: its category's colour (fixed by the category's index), white when unknown."""
+    return _UNKNOWN if category is None else _PALETTE[categories.index(category) % len(_PALETTE)]
+
+
+def write_pictures(
+    paths: list[Path],
     places: Places,
     categories: list[str],
     results: list[PlaceResult],
@@ -86,42 +95,36 @@ def write_svg(
     objects_xy: np.ndarray,
     object_labels: list[str],
 ) -> None:
-    """Top view (x right, y up): places filled by category, named with their top category and
-    probability, walls (doors are gaps) and the mapped objects as labelled dots."""
-    pts = [p for p in places.polygons] + ([walls.reshape(-1, 2)] if len(walls) else [])
-    pts += [objects_xy] if len(objects_xy) else []
-    allp = np.concatenate(pts)
-    lo, hi = allp.min(0) - 0.5, allp.max(0) + 0.5
-    scale = 800.0 / max(float((hi - lo).max()), 1e-6)
-    W, H = (hi - lo) * scale
-
-    def px(p: np.ndarray) -> tuple[float, float]:
-        return float((p[0] - lo[0]) * scale), float((hi[1] - p[1]) * scale)
-
-    def text(p: tuple[float, float], body: str, size: int, extra: str = "") -> str:
-        return f'<text x="{p[0]:.1f}" y="{p[1]:.1f}" font-size="{size}" {extra}>{html.escape(body)}</text>'
-
-    out = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{W:.0f}" height="{H:.0f}" font-family="sans-serif">'
+    """The floor plan as the places stage sees it (x right, y up): each place filled by its category and
+    labelled with the category, its probability and the place id, walls (doors are gaps) and the mapped
+    objects as labelled dots, with a legend; labels do not overlap. Written to every path (SVG, PNG)."""
+    fig = Figure(figsize=(8, 8))
+    ax = fig.add_subplot()
+    top = [categories[int(np.argmax(r.probs))] if r.objects else None for r in results]
+    for poly, cat in zip(places.polygons, top, strict=True):
+        ax.add_patch(MplPolygon(poly, closed=True, fc=category_colour(categories, cat), ec="#888888", lw=1))
+    for seg in walls:
+        ax.plot(*np.asarray(seg).T, color=_WALL, lw=2.5, solid_capstyle="butt")
+    if len(objects_xy):
+        ax.plot(*np.asarray(objects_xy).T, ls="none", marker="o", ms=3, color=_OBJECT)
+    ax.autoscale_view()
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"places: {sum(c is not None for c in top)} of {len(top)} categorized")
+    shown = [c for c in categories if c in top] + ([None] if None in top else [])
+    keys = [
+        Key(c or "no objects", "patch", {"fc": category_colour(categories, c), "ec": "#888888"})
+        for c in shown
     ]
-    out.append(f'<rect width="{W:.0f}" height="{H:.0f}" fill="white"/>')
-    for pid, poly, r in zip(places.ids, places.polygons, results, strict=True):
-        k = int(np.argmax(r.probs))
-        fill = _PALETTE[k % len(_PALETTE)] if r.objects else "#ffffff"
-        points = " ".join("{:.1f},{:.1f}".format(*px(p)) for p in poly)
-        out.append(f'<polygon points="{points}" fill="{fill}" stroke="#888" stroke-width="1"/>')
-        cx, cy = px(np.asarray(shapely.Polygon(poly).representative_point().coords[0]))
-        name = f"{categories[k]} {r.probs[k]:.0%}" if r.objects else "no objects"
-        out.append(text((cx, cy), name, 18, 'text-anchor="middle" font-weight="bold"'))
-        out.append(text((cx, cy + 18), f"place {pid}", 12, 'text-anchor="middle" fill="#555"'))
-    for a, b in walls:
-        (x1, y1), (x2, y2) = px(a), px(b)
-        out.append(
-            f'<line x1="{x1:.1f}" y1="{y1:.1f}" x2="{x2:.1f}" y2="{y2:.1f}" stroke="#222" stroke-width="4"/>'
-        )
-    for p, label in zip(objects_xy, object_labels, strict=True):
-        x, y = px(p)
-        out.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3" fill="#c0392b"/>')
-        out.append(text((x + 4, y), label, 9, 'fill="#c0392b"'))
-    out.append("</svg>")
-    path.write_text("\n".join(out) + "\n")
+    keys += [Key("wall (doors are gaps)", "line", {"color": _WALL, "lw": 2.5}),
+             Key("mapped object", "marker", {"marker": "o", "ms": 4, "color": _OBJECT})]  # fmt: skip
+    legend(ax, keys, title="category (probability)")
+    anchors = [shapely.Polygon(p).representative_point().coords[0] for p in places.polygons]
+    names = [
+        f"{cat} {r.probs.max():.0%}\nplace {pid}" if cat else f"no objects\nplace {pid}"
+        for pid, cat, r in zip(places.ids, top, results, strict=True)
+    ]
+    rooms = place_labels(ax, anchors, names, fontsize=9, fontweight="bold", color="#222222")
+    place_labels(ax, objects_xy, object_labels, fontsize=7, color=_OBJECT, avoid=rooms, beside=True)
+    save(fig, *paths)

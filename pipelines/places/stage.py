@@ -1,6 +1,6 @@
 """The `places` stage: categorize every place of a map from the objects mapped inside it, into
-OUT/places/ (places.parquet, floorplan.svg). Places: a polygon file, else the floor plan's rooms, else
-the whole map as one place."""
+OUT/places/ (places.parquet; floorplan.svg and floorplan.png, the places named by category). Places: a
+polygon file, else the floor plan's rooms, else the whole map as one place."""
 
 from __future__ import annotations
 
@@ -11,7 +11,14 @@ import numpy as np
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.stage import StageResult
-from pipelines.places.artifacts import FLOORPLAN_SVG, PLACES_PARQUET, PlaceResult, write_places, write_svg
+from pipelines.places.artifacts import (
+    FLOORPLAN_PNG,
+    FLOORPLAN_SVG,
+    PLACES_PARQUET,
+    PlaceResult,
+    write_pictures,
+    write_places,
+)
 from pipelines.places.categorize import label_rows, object_evidence, posterior
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
@@ -80,8 +87,8 @@ def run(
         results = categorize_places(places, objects, config)
         cats = list(config["categories"])
         write_places(st.dir / PLACES_PARQUET, places, cats, results)
-        write_svg(
-            st.dir / FLOORPLAN_SVG,
+        write_pictures(
+            [st.dir / FLOORPLAN_SVG, st.dir / FLOORPLAN_PNG],
             places,
             cats,
             results,
