@@ -2,7 +2,8 @@
 
 Schema (docs/artifacts.md): run_id, time (UTC, the run's start), git_revision of semmap, scan, stage,
 metric, value, config_fingerprint (the stage's configuration with everything it follows), error
-(the scan's one-line error on its `run/failed` row, else null).
+(the scan's one-line error on its `run/failed` row, else null), out (the scan's output folder, absolute,
+where `semmap report` finds its pictures; null in histories written before it was recorded).
 """
 
 from __future__ import annotations
@@ -32,8 +33,10 @@ SCHEMA = pa.schema(
         ("value", pa.float64()),
         ("config_fingerprint", pa.string()),
         ("error", pa.string()),
+        ("out", pa.string()),
     ]
 )
+_OPTIONAL = ("out",)  # columns an older history may lack: read as null
 _SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -65,6 +68,7 @@ def run_rows(run_id: str, time: datetime, revision: str, results: Iterable[ScanR
     rows = []
     for r in results:
         base = {"run_id": run_id, "time": time, "git_revision": revision, "scan": r.scan}
+        base["out"] = str(Path(r.out).resolve())
         for stage, metric, value, fp in r.metrics:
             rows.append({**base, "stage": stage, "metric": metric, "value": value, "config_fingerprint": fp})
         summary = {**base, "stage": RUN_STAGE, "config_fingerprint": None}
@@ -79,6 +83,9 @@ def read_history(path: str | Path) -> pa.Table:
     table = read_table(
         path, missing="missing (a history is written by `semmap batch`)", unreadable="not a Parquet file"
     )
+    for name in _OPTIONAL:
+        if name not in table.column_names:
+            table = table.append_column(name, pa.nulls(len(table), SCHEMA.field(name).type))
     missing = [n for n in SCHEMA.names if n not in table.column_names]
     if missing:
         raise BadInputError(path, f"not a semmap history (no column {missing[0]!r})")

@@ -2,14 +2,17 @@
 same sections; figures as PNG files beside the Markdown and inlined into the HTML), written atomically.
 
 Sections: the latest run (failures with their errors), its changes against the previous run (the
-regressions beyond the tolerance first), the latest values per scan of each stage's headline metrics,
-every run, and the figures of each headline metric over runs and per scan.
+regressions beyond the tolerance first), the latest values per scan of each stage's headline metrics
+(with, from the second run on, the figure of each over runs and per scan), the time per stage, the
+pictures each scan's stages and evaluations drew in the latest run (linked, not copied, from the scan's
+output folder the history records), and every run.
 """
 
 from __future__ import annotations
 
 import base64
 import html
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,18 +25,21 @@ from pipelines.runner.plots import metric_figure, run_labels, time_figure
 from pipelines.runner.registry import STAGES
 from pipelines.runner.regression import Comparison, compare, runs_in_order
 from pipelines.runner.run import RUN_STAGE
+from pipelines.runner.stages import EVAL_DIR
 
 REPORT_MD, REPORT_HTML = "report.md", "report.html"
 _TOP_CHANGES = 15
+# A scan's pictures, relative to its output folder: each stage's and each evaluation's PNGs.
+_PICTURES = ("*/*.png", f"{EVAL_DIR}/*/*.png")
 
 
 @dataclass
 class Block:
     """One piece of the report: a heading, a paragraph, a table or a figure."""
 
-    kind: str  # h2 | p | table | figure
+    kind: str  # h2 | h3 | p | table | figure | pictures
     text: str = ""  # a figure's file name (without .png)
-    caption: str = ""
+    caption: str = ""  # pictures: rows are (caption, link) of each picture
     header: list[str] = field(default_factory=list)
     rows: list[list[Any]] = field(default_factory=list)
 
@@ -51,8 +57,12 @@ def headline(stage: str, metrics: list[str]) -> list[str]:
     return [m for m in keys if m in metrics] if keys else [m for m in metrics if direction(m) != 0]
 
 
-def build(history: pd.DataFrame, comparison: Comparison, figures: dict[str, Any]) -> list[Block]:
-    """The report's blocks; `figures` receives name → matplotlib Figure for every figure block."""
+def build(
+    history: pd.DataFrame, comparison: Comparison, figures: dict[str, Any], out: Path = Path(".")
+) -> list[Block]:
+    """The report's blocks; `figures` receives name → matplotlib Figure for every figure block. Charts
+    over runs need two runs: a history of one run gets its values as tables only. Picture links are
+    relative to `out`, where the report goes."""
     runs = runs_in_order(history)
     labels = run_labels(runs, history)
     latest = history[history["run_id"] == runs[-1]]
@@ -64,9 +74,11 @@ def build(history: pd.DataFrame, comparison: Comparison, figures: dict[str, Any]
         Block(
             "p",
             f"Run {first['run_id']} of {first['time']:%Y-%m-%d %H:%M} UTC, semmap {first['git_revision']}: "
-            f"{n_scans} scans, {len(failed)} failed. {len(runs)} runs in the history.",
+            f"{n_scans} scans, {len(failed)} failed. {len(runs)} runs in the history"
+            + ("." if len(runs) > 1 else "; the charts over runs start with the second."),
         ),
     ]
+    over_runs = len(runs) > 1
     if len(failed):
         blocks.append(
             Block("table", header=["failed scan", "error"], rows=failed[["scan", "error"]].values.tolist())
@@ -89,15 +101,22 @@ def build(history: pd.DataFrame, comparison: Comparison, figures: dict[str, Any]
                 ],
             )
         )
-        for key in keys:
+        for key in keys if over_runs else ():
             name = f"{stage}__{key}".replace(".", "_")
             figures[name] = metric_figure(rows[rows["metric"] == key], runs, labels, f"{stage} {key}")
             blocks.append(Block("figure", name, caption=f"{stage} {key}"))
     times = metrics[metrics["metric"] == "time_s"]
     if len(times):
         blocks.append(Block("h2", "Time per stage"))
-        figures["time_per_stage"] = time_figure(times, runs, labels)
-        blocks.append(Block("figure", "time_per_stage", caption="time per stage"))
+        if over_runs:
+            figures["time_per_stage"] = time_figure(times, runs, labels)
+            blocks.append(Block("figure", "time_per_stage", caption="time per stage"))
+        else:
+            now = times.pivot_table(index="scan", columns="stage", values="value")
+            header = [str(c) for c in now.columns]
+            rows = [[scan, *now.loc[scan].tolist()] for scan in now.index]
+            blocks.append(Block("table", header=["scan", *(f"{h} (s)" for h in header)], rows=rows))
+    blocks += _pictures(latest, out)
     blocks += [
         Block("h2", "Runs"),
         Block(
@@ -106,6 +125,27 @@ def build(history: pd.DataFrame, comparison: Comparison, figures: dict[str, Any]
             rows=_runs(history, runs),
         ),
     ]
+    return blocks
+
+
+def scan_pictures(scan_out: Path) -> list[Path]:
+    """The PNGs a scan's stages and evaluations wrote into its output folder, stage by stage."""
+    return sorted({p for pattern in _PICTURES for p in scan_out.glob(pattern)})
+
+
+def _pictures(latest: pd.DataFrame, out: Path) -> list[Block]:
+    """Per scan of the latest run, its pictures, linked relative to the report's folder `out`."""
+    blocks = [Block("h2", "Pictures of the latest run")]
+    folders = latest.groupby("scan", sort=True)["out"].first()
+    for scan, folder in folders.items():
+        blocks.append(Block("h3", str(scan)))
+        found = scan_pictures(Path(folder)) if isinstance(folder, str) else []
+        if not found:
+            where = f"in {folder}" if isinstance(folder, str) else "(the history does not record its output)"
+            blocks.append(Block("p", f"No pictures {where}."))
+            continue
+        rows = [[str(p.relative_to(folder)), os.path.relpath(p, out.resolve())] for p in found]
+        blocks.append(Block("pictures", rows=rows))
     return blocks
 
 
@@ -157,8 +197,10 @@ def _runs(history: pd.DataFrame, runs: list[str]) -> list[list[Any]]:
 def render_markdown(blocks: list[Block], title: str) -> str:
     lines = [f"# {title}", ""]
     for b in blocks:
-        if b.kind == "h2":
-            lines += [f"## {b.text}", ""]
+        if b.kind in ("h2", "h3"):
+            lines += [f"{'#' * int(b.kind[1])} {b.text}", ""]
+        elif b.kind == "pictures":
+            lines += [" ".join(f"[![{c}]({link})]({link})" for c, link in b.rows), ""]
         elif b.kind == "p":
             lines += [b.text, ""]
         elif b.kind == "table":
@@ -170,10 +212,16 @@ def render_markdown(blocks: list[Block], title: str) -> str:
     return "\n".join(lines)
 
 
+# Wide tables wrap their cells (long metric names, scan paths) to the page width, and scroll only when
+# even wrapped they are wider; pictures sit two to a row.
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
-table{display:block;overflow-x:auto;border-collapse:collapse;margin:.5em 0 1.5em;font-size:13px}
-td,th{border:1px solid #ccc;padding:3px 8px}th{background:#f0f0f0}td{text-align:right}
-td:first-child{text-align:left}img{max-width:100%}h2{border-bottom:1px solid #ddd;padding-bottom:4px}"""
+table{display:block;max-width:100%;overflow-x:auto;border-collapse:collapse;margin:.5em 0 1.5em;
+font-size:13px}
+td,th{border:1px solid #ccc;padding:3px 8px;overflow-wrap:anywhere}th{background:#f0f0f0}
+td{text-align:right}td:first-child{text-align:left}img{max-width:100%}
+h2{border-bottom:1px solid #ddd;padding-bottom:4px}
+.pics{display:flex;flex-wrap:wrap;gap:12px}.pic{margin:0;flex:1 1 calc(50% - 12px);max-width:calc(50% - 6px)}
+.pic img{width:100%;border:1px solid #ddd}.pic figcaption{font-size:12px;color:#555}"""
 
 
 def render_html(blocks: list[Block], title: str, pngs: dict[str, bytes]) -> str:
@@ -183,8 +231,17 @@ def render_html(blocks: list[Block], title: str, pngs: dict[str, bytes]) -> str:
         f"<style>{_CSS}</style></head><body><h1>{esc(title)}</h1>",
     ]
     for b in blocks:
-        if b.kind == "h2":
-            parts.append(f"<h2>{esc(b.text)}</h2>")
+        if b.kind in ("h2", "h3"):
+            parts.append(f"<{b.kind}>{esc(b.text)}</{b.kind}>")
+        elif b.kind == "pictures":
+            parts.append("<div class='pics'>")
+            for caption, link in b.rows:
+                href = esc(Path(link).as_posix(), quote=True)
+                parts.append(
+                    f"<figure class='pic'><a href='{href}'><img src='{href}' alt='{esc(caption)}'></a>"
+                    f"<figcaption>{esc(caption)}</figcaption></figure>"
+                )
+            parts.append("</div>")
         elif b.kind == "p":
             text = esc(b.text).replace("**", "")
             parts.append(f"<p>{text}</p>")
@@ -208,7 +265,7 @@ def write_history_report(
     the comparison of its last two runs (the caller decides the exit code)."""
     comparison = compare(history, tolerance)
     figures: dict[str, Any] = {}
-    blocks = build(history, comparison, figures)
+    blocks = build(history, comparison, figures, Path(out))
     title = f"semmap history: {source}"
     with atomic_directory(out, overwrite=True) as tmp:
         pngs = {}
