@@ -129,8 +129,8 @@ def build(
 
 
 def scan_pictures(scan_out: Path) -> list[Path]:
-    """The PNGs a scan's stages and evaluations wrote into its output folder, stage by stage."""
-    return sorted({p for pattern in _PICTURES for p in scan_out.glob(pattern)})
+    """The PNGs a scan's stages, then its evaluations, wrote into its output folder."""
+    return [p for pattern in _PICTURES for p in sorted(scan_out.glob(pattern))]
 
 
 def _pictures(latest: pd.DataFrame, out: Path) -> list[Block]:
@@ -212,16 +212,22 @@ def render_markdown(blocks: list[Block], title: str) -> str:
     return "\n".join(lines)
 
 
-# Wide tables wrap their cells (long metric names, scan paths) to the page width, and scroll only when
-# even wrapped they are wider; pictures sit two to a row.
+# Wide tables wrap their headers (after dots and underscores, see _breakable) and long cells to the page
+# width, and scroll only when even wrapped they are wider; pictures sit two to a row.
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{display:block;max-width:100%;overflow-x:auto;border-collapse:collapse;margin:.5em 0 1.5em;
 font-size:13px}
-td,th{border:1px solid #ccc;padding:3px 8px;overflow-wrap:anywhere}th{background:#f0f0f0}
+td,th{border:1px solid #ccc;padding:3px 8px;overflow-wrap:break-word}th{background:#f0f0f0}
 td{text-align:right}td:first-child{text-align:left}img{max-width:100%}
 h2{border-bottom:1px solid #ddd;padding-bottom:4px}
 .pics{display:flex;flex-wrap:wrap;gap:12px}.pic{margin:0;flex:1 1 calc(50% - 12px);max-width:calc(50% - 6px)}
 .pic img{width:100%;border:1px solid #ddd}.pic figcaption{font-size:12px;color:#555}"""
+
+
+def _breakable(text: str) -> str:
+    """A header with line-break opportunities after its dots and underscores (`walls.f1_50`), where a
+    narrow column may wrap it."""
+    return text.replace(".", ".<wbr>").replace("_", "_<wbr>")
 
 
 def render_html(blocks: list[Block], title: str, pngs: dict[str, bytes]) -> str:
@@ -246,7 +252,7 @@ def render_html(blocks: list[Block], title: str, pngs: dict[str, bytes]) -> str:
             text = esc(b.text).replace("**", "")
             parts.append(f"<p>{text}</p>")
         elif b.kind == "table":
-            head = "".join(f"<th>{esc(h)}</th>" for h in b.header)
+            head = "".join(f"<th>{_breakable(esc(h))}</th>" for h in b.header)
             body = "".join(
                 "<tr>" + "".join(f"<td>{esc(_fmt(v))}</td>" for v in row) + "</tr>" for row in b.rows
             )
