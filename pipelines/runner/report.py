@@ -213,8 +213,10 @@ def render_markdown(blocks: list[Block], title: str) -> str:
 
 
 # Wide tables wrap their headers (after dots and underscores, see _breakable) and long cells to the page
-# width, and scroll only when even wrapped they are wider; pictures sit two to a row.
-_CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
+# width, and scroll only when even wrapped they are wider; long paths in titles wrap anywhere; pictures
+# sit two to a row.
+_CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1,h2,h3,p,figcaption{overflow-wrap:anywhere}
 table{display:block;max-width:100%;overflow-x:auto;border-collapse:collapse;margin:.5em 0 1.5em;
 font-size:13px}
 td,th{border:1px solid #ccc;padding:3px 8px;overflow-wrap:break-word}th{background:#f0f0f0}
