@@ -96,7 +96,8 @@ def draw_top_view(ax: Axes, objects: list[MapObject], names: list[str], walls: b
     ax.set_ylabel("y (m)")
     classes = sorted({o.label_index for o in active}, key=lambda k: names[k])
     keys = [Key(names[k], "patch", {"fc": (*class_colour(k), 0.6), "ec": class_colour(k)}) for k in classes]
-    keys.append(Key("removed (moved away)", "patch", {"fill": False, "ec": "0.3", "ls": "--"}))
+    if len(active) < len(objects):
+        keys.append(Key("removed (moved away)", "patch", {"fill": False, "ec": "0.3", "ls": "--"}))
     if walls:
         keys.append(Key("wall (floor plan)", "patch", {"fc": WALL_GREY, "lw": 0}))
     legend(ax, keys, title="class (opacity: score)")

@@ -125,6 +125,7 @@ def write_pictures(
         f"{cat} {r.probs.max():.0%}\nplace {pid}" if cat else f"no objects\nplace {pid}"
         for pid, cat, r in zip(places.ids, top, results, strict=True)
     ]
-    rooms = place_labels(ax, anchors, names, fontsize=9, fontweight="bold", color="#222222")
-    place_labels(ax, objects_xy, object_labels, fontsize=7, color=_OBJECT, avoid=rooms, beside=True)
+    style = {"fontsize": 9, "fontweight": "bold", "color": "#222222"}
+    rooms = place_labels(ax, anchors, names, keep_clear=objects_xy, **style)
+    place_labels(ax, objects_xy, object_labels, fontsize=7, color=_OBJECT, avoid=rooms, keep_clear=objects_xy)
     save(fig, *paths)

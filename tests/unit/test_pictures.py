@@ -84,7 +84,9 @@ def test_labels_beside_markers_leave_the_markers_and_earlier_labels_free() -> No
     ax = crowded_axes()
     first = place_labels(ax, [[5.0, 5.0]], ["kitchen 90%\nplace 1"], fontsize=12)
     dots = np.array([[5.0, 5.0], [5.1, 5.0], [4.9, 5.1], [5.0, 4.9]])
-    labels = place_labels(ax, dots, ["chair", "table", "oven", "sink"], fontsize=7, avoid=first, beside=True)
+    labels = place_labels(
+        ax, dots, ["chair", "table", "oven", "sink"], fontsize=7, avoid=first, keep_clear=dots
+    )
     boxes = boxes_of(ax, first + labels)
     assert overlapping(boxes) == []
     px = ax.transData.transform(dots)
