@@ -165,7 +165,7 @@ def plot_cumulative(dt: np.ndarray, dr: np.ndarray) -> Figure:
         ax.set_xlabel(label)
         ax.set_ylabel("share of queries")
         ax.grid(alpha=0.3)
-    keys = [Key(f"{len(dt)} queries (failures never count)", "line", {"color": _CURVE}),
+    keys = [Key(f"share of {len(dt)} queries (failures included)", "line", {"color": _CURVE}),
             Key(f"threshold of {key}", "line", {"color": _MARK, "ls": "--", "lw": 0.8})]  # fmt: skip
     legend(ax, keys, inside="lower right")
     fig.tight_layout()

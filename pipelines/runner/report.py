@@ -69,16 +69,20 @@ def build(
     first = latest.iloc[0]
     failed = latest[(latest["stage"] == RUN_STAGE) & (latest["metric"] == "failed") & (latest["value"] > 0)]
     n_scans = latest["scan"].nunique()
+    over_runs = len(runs) > 1
     blocks = [
         Block("h2", "Latest run"),
         Block(
             "p",
             f"Run {first['run_id']} of {first['time']:%Y-%m-%d %H:%M} UTC, semmap {first['git_revision']}: "
-            f"{n_scans} scans, {len(failed)} failed. {len(runs)} runs in the history"
-            + ("." if len(runs) > 1 else "; the charts over runs start with the second."),
+            f"{n_scans} scans, {len(failed)} failed. "
+            + (
+                f"{len(runs)} runs in the history."
+                if over_runs
+                else "The first run: charts over runs start with the second."
+            ),
         ),
     ]
-    over_runs = len(runs) > 1
     if len(failed):
         blocks.append(
             Block("table", header=["failed scan", "error"], rows=failed[["scan", "error"]].values.tolist())
