@@ -119,7 +119,7 @@ def write_pictures(
     ]
     keys += [Key("wall (doors are gaps)", "line", {"color": _WALL, "lw": 2.5}),
              Key("mapped object", "marker", {"marker": "o", "ms": 4, "color": _OBJECT})]  # fmt: skip
-    legend(ax, keys, title="category (probability)")
+    legend(ax, keys, title="place category")
     anchors = [shapely.Polygon(p).representative_point().coords[0] for p in places.polygons]
     names = [
         f"{cat} {r.probs.max():.0%}\nplace {pid}" if cat else f"no objects\nplace {pid}"

@@ -67,8 +67,8 @@ def run_rows(run_id: str, time: datetime, revision: str, results: Iterable[ScanR
     with the error) and `run/time_s`."""
     rows = []
     for r in results:
-        base = {"run_id": run_id, "time": time, "git_revision": revision, "scan": r.scan}
-        base["out"] = str(Path(r.out).resolve())
+        base = {"run_id": run_id, "time": time, "git_revision": revision, "scan": r.scan,
+                "out": str(Path(r.out).resolve())}  # fmt: skip
         for stage, metric, value, fp in r.metrics:
             rows.append({**base, "stage": stage, "metric": metric, "value": value, "config_fingerprint": fp})
         summary = {**base, "stage": RUN_STAGE, "config_fingerprint": None}
