@@ -1,7 +1,8 @@
 """Stage configuration: documented defaults, named presets, a TOML file and `--set key=value` overrides.
 
-Layers apply in this order, later ones winning: defaults → preset → TOML file → --set. Unknown keys
-and values of the wrong type are errors that name their source and list the valid keys.
+Layers apply in this order, later ones winning: defaults → preset → TOML file → --set. Unknown keys,
+values of the wrong type and numbers outside a key's valid range are errors that name their source
+(and list the valid keys, or give the range).
 """
 
 from __future__ import annotations
@@ -16,12 +17,49 @@ from pipelines.errors import ConfigError
 
 
 @dataclass(frozen=True)
+class Range:
+    """The valid values of a numeric key: `lo`/`hi` bound it (None: unbounded), `*_open` excludes the bound.
+
+    Values outside make no sense (a negative depth, a zero size, a share above 1) and would fail, or
+    silently do nothing, deep inside a stage; resolve_config rejects them up front.
+    """
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        above = self.lo is None or (value > self.lo if self.lo_open else value >= self.lo)
+        below = self.hi is None or (value < self.hi if self.hi_open else value <= self.hi)
+        return above and below  # NaN fails both comparisons
+
+    def __str__(self) -> str:
+        if self.hi is None:
+            return f"{'>' if self.lo_open else '>='} {self.lo:g}"
+        if self.lo is None:
+            return f"{'<' if self.hi_open else '<='} {self.hi:g}"
+        return f"in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}"
+
+
+POSITIVE = Range(0, lo_open=True)  # sizes, distances, temperatures
+NON_NEGATIVE = Range(0)  # depths, margins, 0-means-auto counts
+SHARE = Range(0, 1)  # shares, probabilities, IoUs
+AT_LEAST_ONE = Range(1)  # counts of things that must exist
+
+
+@dataclass(frozen=True)
 class Param:
-    """One configuration key: its default (the value that works on real data) and what it does."""
+    """One configuration key: its default (the value that works on real data) and what it does.
+
+    `choices`: the only values allowed; `bounds`: the valid range of a number (of each number, for a
+    list), checked whatever layer sets the key.
+    """
 
     default: Any
     doc: str
     choices: tuple[Any, ...] | None = None
+    bounds: Range | None = None
 
 
 ConfigSpec = Mapping[str, Param]
@@ -67,8 +105,10 @@ def parse_value(raw: str) -> Any:
 
 
 def describe(spec: ConfigSpec) -> str:
-    """One line per key: name, default and doc (for --help texts and docs)."""
-    return "\n".join(f"{k} = {p.default!r}: {p.doc}" for k, p in spec.items())
+    """One line per key: name, default, valid range when it has one, and doc (for --help texts and docs)."""
+    return "\n".join(
+        f"{k} = {p.default!r}{'' if p.bounds is None else f' ({p.bounds})'}: {p.doc}" for k, p in spec.items()
+    )
 
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -87,6 +127,7 @@ def _apply(config: dict[str, Any], spec: ConfigSpec, values: Mapping[str, Any], 
             valid = ", ".join(sorted(spec)) or "(none)"
             raise ConfigError(source, f"unknown key {key!r} (valid keys: {valid})")
         config[key] = _check_type(key, value, spec[key], source)
+        _check_bounds(key, value, spec[key], source)
 
 
 _KINDS = {
@@ -124,3 +165,15 @@ def _check_type(key: str, value: Any, param: Param, source: str) -> Any:
         kind = _KINDS.get(type(default), f"a {type(default).__name__}")
         raise ConfigError(source, f"{key} must be {kind}, got {value!r}")
     return converted
+
+
+def _check_bounds(key: str, value: Any, param: Param, source: str) -> None:
+    """A ConfigError giving the valid range when the value (or a number of a list value) is outside it."""
+    if param.bounds is None or value is None:
+        return
+    numbers = value if isinstance(value, list | tuple) else [value]
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers):
+        raise ConfigError(source, f"{key} must hold numbers, got {value!r}")
+    if not all(v in param.bounds for v in numbers):
+        what = "every value of " if isinstance(value, list | tuple) else ""
+        raise ConfigError(source, f"{what}{key} must be {param.bounds} (got {value!r})")

@@ -8,7 +8,17 @@ from typing import Any
 import pytest
 
 from pipelines.errors import ConfigError
-from pipelines.io.config import Param, describe, parse_value, resolve_config
+from pipelines.io.config import (
+    AT_LEAST_ONE,
+    NON_NEGATIVE,
+    POSITIVE,
+    SHARE,
+    Param,
+    Range,
+    describe,
+    parse_value,
+    resolve_config,
+)
 
 SPEC = {
     "voxel_m": Param(0.05, "voxel size"),
@@ -159,3 +169,57 @@ def test_describe_lists_every_key_with_default_and_doc() -> None:
     lines = describe(SPEC).splitlines()
     assert len(lines) == len(SPEC)
     assert lines[0] == "voxel_m = 0.05: voxel size"
+
+
+RANGED = {
+    "voxel_size": Param(0.05, "voxel size (m)", bounds=POSITIVE),
+    "min_depth": Param(0.3, "nearest depth (m)", bounds=Range(0, 20)),
+    "share": Param(0.5, "a share", bounds=SHARE),
+    "count": Param(3, "a count", bounds=AT_LEAST_ONE),
+    "iou": Param(0.5, "an IoU", bounds=Range(0, 1, lo_open=True)),
+    "sigma": Param([0.02, 1.0], "[m, deg]", bounds=NON_NEGATIVE),
+    "seed": Param(None, "random seed (None: random)", bounds=NON_NEGATIVE),
+}
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("voxel_size=0", "voxel_size must be > 0 (got 0)"),
+        ("voxel_size=-0.1", "voxel_size must be > 0 (got -0.1)"),
+        ("voxel_size=nan", "voxel_size must be > 0 (got nan)"),
+        ("min_depth=-1", "min_depth must be in [0, 20] (got -1)"),
+        ("min_depth=20.5", "min_depth must be in [0, 20] (got 20.5)"),
+        ("share=1.5", "share must be in [0, 1] (got 1.5)"),
+        ("count=0", "count must be >= 1 (got 0)"),
+        ("iou=0", "iou must be in (0, 1] (got 0)"),
+        ("sigma=[0.02, -1]", "every value of sigma must be >= 0 (got [0.02, -1])"),
+        ('sigma=["a"]', "sigma must hold numbers, got ['a']"),
+    ],
+)
+def test_values_outside_the_range_are_errors(item: str, message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        resolve_config(RANGED, overrides=[item])
+    assert str(err.value) == f"--set: {message}"
+
+
+@pytest.mark.parametrize(
+    "item", ["voxel_size=1e-6", "min_depth=0", "min_depth=20", "share=0", "share=1", "count=1", "iou=1"]
+)
+def test_bounds_are_inclusive_unless_open(item: str) -> None:
+    key, value = item.split("=")
+    assert resolve_config(RANGED, overrides=[item])[key] == float(value)
+
+
+def test_ranges_are_checked_in_every_layer(tmp_path: Path) -> None:
+    """A preset or a file out of range names itself, like --set; None (no value) is never checked."""
+    with pytest.raises(ConfigError, match=r"^preset 'bad': count must be >= 1 \(got 0\)$"):
+        resolve_config(RANGED, {"bad": {"count": 0}}, "bad")
+    file = _toml(tmp_path, "share = 2\n")
+    with pytest.raises(ConfigError, match=rf"^{file}: share must be in \[0, 1\] \(got 2\)$"):
+        resolve_config(RANGED, config_file=file)
+    assert resolve_config(RANGED)["seed"] is None
+
+
+def test_describe_gives_the_range() -> None:
+    assert describe(RANGED).splitlines()[0] == "voxel_size = 0.05 (> 0): voxel size (m)"
