@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 from pipelines.errors import ConfigError
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     # detector
@@ -47,6 +48,7 @@ CONFIG: dict[str, Param] = {
         0.2, "depth-continuous regions are kept when they hold this share of the best one's mode pixels"
     ),
     "mask_min_fill": Param(0.05, "a depth mask covering less of its box than this falls back to the box"),
+    **READ_CONFIG,
 }
 
 PRESETS: dict[str, dict] = {

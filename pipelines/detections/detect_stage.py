@@ -223,6 +223,7 @@ def _frame_loop(
             depth=fd.use_depth,
             strict=strict,
             on_skip=lambda e: progress.warn(f"skipping frame {e.frame}: {e}"),
+            max_skipped_share=fd.config["max_skipped_share"],
         ):
             fd.tick("decode_wait", t_wait)
             if frame.rgb is None:

@@ -7,6 +7,7 @@ benchmark's seeds 0–2 nor on real data; docs/refine-detections.md lists the sa
 from __future__ import annotations
 
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     "direction": Param(
@@ -51,6 +52,7 @@ CONFIG: dict[str, Param] = {
     "depth_tol_rel": Param(0.1, "depth check: allowed |observed − predicted|, share of the predicted depth"),
     "min_depth_valid": Param(0.3, "depth check: share of the re-proposal's pixels that need valid depth"),
     "duplicate_iou": Param(0.5, "re-proposals overlapping an output detection this much are dropped"),
+    **READ_CONFIG,
 }
 
 PRESETS: dict[str, dict] = {

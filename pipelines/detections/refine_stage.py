@@ -42,15 +42,7 @@ def load_input(scan: Scan) -> Detections:
     """The scan's detections, checked against its frames; BadInputError names the file otherwise."""
     path = scan.detections_path
     missing = "the scan has no detections to refine"
-    dets = read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, missing)
-    bad = ~np.all(np.isfinite(dets.probs), axis=1) | (dets.probs.min(axis=1, initial=0) < 0)
-    if bad.any():
-        raise BadInputError(path, f"row {np.flatnonzero(bad)[0]}: probs must be finite and non-negative")
-    b = dets.box
-    bad = ~np.all(np.isfinite(b), axis=1) | (b[:, 2] < b[:, 0]) | (b[:, 3] < b[:, 1])
-    if bad.any():
-        raise BadInputError(path, f"row {np.flatnonzero(bad)[0]}: box must be finite with x0 ≤ x1, y0 ≤ y1")
-    return dets
+    return read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, missing)
 
 
 class _Writer:
@@ -204,6 +196,7 @@ class _Passes:
             strict=self.strict,
             indices=indices,
             on_skip=lambda e: self.progress.warn(f"skipping frame {e.frame}: {e}"),
+            max_skipped_share=self.config["max_skipped_share"],
         )
         t = time.perf_counter()
         for frame in frames:

@@ -4,6 +4,7 @@ what it does, and the named presets. docs/floorplan.md lists the same keys."""
 from __future__ import annotations
 
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     # wall pixels (issue item 1)
@@ -96,6 +97,7 @@ CONFIG: dict[str, Param] = {
         "the room graph (not the walls) closes a free wall end to a collinear wall within this gap, and to "
         "another wall's end within `snap_m` (m)",
     ),
+    **READ_CONFIG,
 }
 
 PRESETS: dict[str, dict] = {

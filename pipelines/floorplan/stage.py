@@ -159,7 +159,13 @@ def run(
         progress.start(len(scan), "floor plan")
         t_loop = time.perf_counter()
         t_wait = time.perf_counter()
-        for frame in scan.iter_frames(rgb=False, strict=strict, on_skip=lambda e: progress.warn(str(e))):
+        frames = scan.iter_frames(
+            rgb=False,
+            strict=strict,
+            on_skip=lambda e: progress.warn(str(e)),
+            max_skipped_share=config["max_skipped_share"],
+        )
+        for frame in frames:
             builder.timings["decode_wait"] += time.perf_counter() - t_wait
             builder.add_frame(frame)
             progress.advance()

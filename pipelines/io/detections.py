@@ -27,6 +27,8 @@ from pipelines.io.scan_format import (
     DETECTIONS_SCHEMA,
     FRAMES_PARQUET,
     column_type_problem,
+    first_outside_path,
+    outside_path_problem,
 )
 
 THING, STUFF = "thing", "stuff"
@@ -34,6 +36,8 @@ NO_MASK = ""
 NO_TRACK = -1  # `track` of a row no track claims; `source_det` of a re-proposed (not detected) row
 # Optional columns written by `semmap refine-detections` (int32, after the required ones).
 REFINE_COLUMNS = ("track", "source_det")
+# float32 rounding of a probability or score computed as a product or a normalized vector
+_UNIT_TOL = 1e-5
 
 
 @dataclass
@@ -108,7 +112,8 @@ class Detections:
 
 
 def read_detections(path: Path, n_labels: int | None = None) -> Detections:
-    """Load a detections table; BadInputError names the file when it is unreadable or malformed.
+    """Load a detections table; BadInputError names the file when it is unreadable or malformed, and
+    the row when one has unusable values (rows_problem) or a mask path that leaves the table's folder.
 
     `n_labels` (K, the scan's label count) checks the probability length; K values are padded with a
     zero `other` entry so every consumer sees K + 1.
@@ -145,8 +150,14 @@ def read_detections(path: Path, n_labels: int | None = None) -> Detections:
     def objects(name: str) -> np.ndarray:
         return np.asarray(table.column(name).to_pylist(), dtype=object).reshape(n)
 
+    row = first_outside_path(table.column("mask"))
+    if row is not None:
+        where = f"row {row} (frame {table.column('frame')[row].as_py()})"
+        raise BadInputError(
+            path, f"{where}: {outside_path_problem('mask', table.column('mask')[row].as_py())}"
+        )
     extra = {c: ints(c) if c in table.column_names else None for c in REFINE_COLUMNS}
-    return Detections(
+    dets = Detections(
         frame=ints("frame"),
         det=ints("det"),
         label=objects("label"),
@@ -158,6 +169,44 @@ def read_detections(path: Path, n_labels: int | None = None) -> Detections:
         kind=objects("kind"),
         **extra,
     )
+    problem = rows_problem(dets)
+    if problem is not None:
+        raise BadInputError(path, problem)
+    return dets
+
+
+def rows_problem(dets: Detections) -> str | None:
+    """The first row whose values no consumer can use, as a problem naming the row and frame, or None:
+    a box with NaN/inf or inverted (x1 < x0 or y1 < y0), a score or probability that is not finite in
+    [0, 1], a label_index outside −1…K, a kind neither thing nor stuff."""
+    box, k1 = dets.box, dets.n_entries
+    checks = (
+        (~np.isfinite(box).all(axis=1), lambda i: f"box has NaN or infinite values: {box[i].tolist()}"),
+        (
+            (box[:, 2] < box[:, 0]) | (box[:, 3] < box[:, 1]),
+            lambda i: f"box is inverted (x1 < x0 or y1 < y0): {box[i].tolist()}",
+        ),
+        (~_in_unit(dets.score), lambda i: f"score must be in [0, 1], got {dets.score[i]:g}"),
+        (~_in_unit(dets.probs).all(axis=1), lambda i: "probs must be finite and in [0, 1]"),
+        (
+            (dets.label_index < -1) | (dets.label_index >= k1),
+            lambda i: f"label_index must be in [-1, {k1 - 1}], got {dets.label_index[i]}",
+        ),
+        (
+            ~np.isin(dets.kind, [THING, STUFF]),
+            lambda i: f"kind must be {THING!r} or {STUFF!r}, got {dets.kind[i]!r}",
+        ),
+    )
+    for bad, problem in checks:
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return f"row {i} (frame {dets.frame[i]}): {problem(i)}"
+    return None
+
+
+def _in_unit(values: np.ndarray) -> np.ndarray:
+    """Where values are finite and in [0, 1] (up to float32 rounding); NaN is not."""
+    return (values >= 0) & (values <= 1 + _UNIT_TOL)
 
 
 def read_scan_detections(path: Path, n_labels: int, frame_ids: np.ndarray, missing: str) -> Detections:

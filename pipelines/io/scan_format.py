@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
@@ -68,9 +69,12 @@ DETECTIONS_COLUMN_TYPES: ColumnTypes = {
     "frame": (pa.types.is_integer, "integer"),
     "det": (pa.types.is_integer, "integer"),
     "label": (_is_string, "string"),
+    "label_index": (pa.types.is_integer, "integer"),
     "score": (_is_number, "number"),
     "probs": (_is_number_list, "list of numbers"),
     "box": (_is_number_list, "list of numbers"),
+    "mask": (_is_string, "string"),
+    "kind": (_is_string, "string"),
 }
 
 
@@ -80,6 +84,45 @@ def column_type_problem(schema: pa.Schema, types: ColumnTypes) -> str | None:
         if name in schema.names and not ok(schema.field(name).type):
             return f"column {name} must be {kind}, got {schema.field(name).type}"
     return None
+
+
+# A path stored in a table (frames.parquet rgb/depth, detections.parquet mask) names a file inside the
+# table's folder: relative (no leading / or \\, no drive letter) and without a `..` component. What it
+# names may be a symlink to anywhere (`semmap import --link` makes them): the folder's owner made the
+# link, whereas a table's strings may come from any converter, so only they are checked.
+_ABSOLUTE = r"^([/\\]|[A-Za-z]:)"
+_PARENT = r"(^|[/\\])\.\.([/\\]|$)"
+
+
+def first_outside_path(paths: pa.ChunkedArray | pa.Array) -> int | None:
+    """The first row whose stored path is absolute or climbs out with `..` (nulls are fine), or None."""
+    if len(paths) == 0 or pa.types.is_null(paths.type):
+        return None
+    bad = pc.or_kleene(pc.match_substring_regex(paths, _ABSOLUTE), pc.match_substring_regex(paths, _PARENT))
+    hits = pc.indices_nonzero(pc.fill_null(bad, False))
+    return int(hits[0].as_py()) if len(hits) else None
+
+
+def outside_path_problem(column: str, path: str) -> str:
+    """The problem message of a stored path first_outside_path found."""
+    return f"{column} path {path!r} leaves the scan folder (stored paths are relative, without '..')"
+
+
+_CAMERA_INTS = ("width", "height")
+_CAMERA_FLOATS = ("fx", "fy", "cx", "cy", "depth_scale")
+
+
+def _camera_from_json(cam: dict[str, Any]) -> PinholeCamera | str:
+    """The camera of scan.json's `camera` object, or why it is not one: every value a JSON number (a
+    string such as "525" is wrong: it would be silently converted by one reader and not another)."""
+    for k in (*_CAMERA_INTS, *_CAMERA_FLOATS):
+        v = cam[k]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            return f"camera {k} must be a number, got {v!r} ({type(v).__name__})"
+    for k in _CAMERA_INTS:
+        if not float(cam[k]).is_integer():
+            return f"camera {k} must be an integer, got {cam[k]!r}"
+    return PinholeCamera(*(int(cam[k]) for k in _CAMERA_INTS), *(float(cam[k]) for k in _CAMERA_FLOATS))
 
 
 def camera_problem(camera: PinholeCamera) -> str | None:
@@ -132,23 +175,25 @@ class ScanMeta:
         if fmt != FORMAT:
             raise BadInputError(path, f"unknown format version {fmt!r} (this semmap reads {FORMAT!r})")
         cam = data.get("camera")
-        keys = ("width", "height", "fx", "fy", "cx", "cy", "depth_scale")
+        keys = (*_CAMERA_INTS, *_CAMERA_FLOATS)
         if not isinstance(cam, dict) or any(k not in cam for k in keys):
             raise BadInputError(path, f"camera must have the keys {', '.join(keys)}")
-        try:
-            camera = PinholeCamera(int(cam["width"]), int(cam["height"]), *(float(cam[k]) for k in keys[2:]))
-        except (TypeError, ValueError):
-            raise BadInputError(path, "camera values must be numbers") from None
-        problem = camera_problem(camera)
+        camera = _camera_from_json(cam)
+        problem = camera if isinstance(camera, str) else camera_problem(camera)
         if problem is not None:
             raise BadInputError(path, problem)
         labels = data.get("labels", [])
         if not isinstance(labels, list) or not all(isinstance(x, str) for x in labels):
             raise BadInputError(path, "labels must be a list of strings")
-        if not isinstance(data.get("detections", {}), dict):
-            raise BadInputError(path, "detections must be a JSON object")
+        if len(set(labels)) != len(labels):
+            raise BadInputError(path, "labels must be unique (probability vectors index them)")
+        if not isinstance(data.get("name", ""), str):
+            raise BadInputError(path, f"name must be a string, got {data['name']!r}")
+        for key in ("source", "detections"):
+            if not isinstance(data.get(key) or {}, dict):
+                raise BadInputError(path, f"{key} must be a JSON object")
         return cls(
-            name=str(data.get("name", path.parent.name)),
+            name=data.get("name", path.parent.name),
             camera=camera,
             source=dict(data.get("source") or {}),
             labels=labels,

@@ -2,7 +2,9 @@
 
 A broken scan (no scan.json, unknown version, unreadable frames.parquet, no frame) raises a
 BadInputError at `Scan.open`. A broken frame (corrupt image, NaN or non-rigid pose, empty depth)
-raises BrokenFrameError when loaded; `iter_frames` skips it with a warning unless `strict`.
+raises BrokenFrameError when loaded; `iter_frames` skips it with a warning unless `strict`, and
+fails the whole pass (BadInputError naming frames.parquet) once more than `max_skipped_share` of the
+frames it reads are broken: a scan whose images are mostly gone is bad input, not a short scan.
 A frame whose `rgb` is null has no image (detection-only scans): it loads with `rgb` None.
 """
 
@@ -20,6 +22,7 @@ import pyarrow as pa
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import is_rigid
 from pipelines.errors import BadInputError, BrokenFrameError
+from pipelines.io.config import SHARE, Param
 from pipelines.io.images import read_depth, read_rgb
 from pipelines.io.parallel import bounded_map, default_workers, keep_frame_memory
 from pipelines.io.parquet import read_table
@@ -32,12 +35,27 @@ from pipelines.io.scan_format import (
     SCAN_JSON,
     ScanMeta,
     column_type_problem,
+    first_outside_path,
+    outside_path_problem,
 )
 
 log = logging.getLogger(__name__)
 
 SkipCallback = Callable[[BrokenFrameError], None]
 _REQUIRED_COLUMNS = ("frame", "timestamp", "rgb", "depth", "T_world_cam")
+_PATH_COLUMNS = ("rgb", "depth")
+
+DEFAULT_MAX_SKIPPED_SHARE = 0.5
+# The configuration every stage that reads frames includes in its ConfigSpec (`**READ_CONFIG`) and
+# passes to iter_frames.
+READ_CONFIG: dict[str, Param] = {
+    "max_skipped_share": Param(
+        DEFAULT_MAX_SKIPPED_SHARE,
+        "the stage fails (exit 2) when more than this share of the frames it reads are missing or broken,"
+        " instead of going on without them (1: never; 0: fail on the first broken frame, like --strict)",
+        bounds=SHARE,
+    ),
+}
 
 
 @dataclass
@@ -98,6 +116,13 @@ class Scan:
             raise BadInputError(path, f"duplicate timestamps (e.g. {dup:.6f})")
         if np.any(np.diff(timestamps) < 0):
             raise BadInputError(path, "timestamps must increase with the row order")
+        for col in _PATH_COLUMNS:
+            row = first_outside_path(table.column(col))
+            if row is not None:
+                stored = table.column(col)[row].as_py()
+                raise BadInputError(
+                    path, f"row {row} (frame {frame_ids[row]}): {outside_path_problem(col, stored)}"
+                )
         poses = _fixed_lists(table.column("T_world_cam"), 16, path, "T_world_cam").reshape(-1, 4, 4)
         covs: list[np.ndarray | None] = [None] * len(frame_ids)
         if "pose_cov" in table.column_names:
@@ -198,28 +223,78 @@ class Scan:
         indices: Sequence[int] | None = None,
         workers: int | None = None,
         prefetch: int | None = None,
+        max_skipped_share: float | None = DEFAULT_MAX_SKIPPED_SHARE,
     ) -> Iterator[Frame]:
         """Yield frames in order, decoding ahead in a thread pool; memory stays flat in scan length.
 
         Broken frames are skipped (recorded in `self.skipped`, reported to `on_skip`, logged)
-        unless `strict`, where the first one raises. With `rgb=True`, a frame without image (null
-        `rgb`) is still yielded, with `rgb` None: a stage that needs colour checks `has_rgb` first.
+        unless `strict`, where the first one raises. Frames whose image files are absent are found by
+        one stat per file up front and never reach the decoders. When more than `max_skipped_share`
+        of the frames to read are broken the pass raises BadInputError (skipped_share_problem) as
+        soon as that is certain: before reading, when that many image files are absent, else once
+        that many were skipped. None never raises (validate counts for itself).
+        With `rgb=True`, a frame without image (null `rgb`) is still yielded, with `rgb` None: a
+        stage that needs colour checks `has_rgb` first.
         """
         order = list(range(len(self))) if indices is None else list(indices)
+        missing = self._missing_files(order, rgb, depth)
+        share = None if strict else max_skipped_share  # strict: the first broken frame is the error
+        if share is not None and too_many_skipped(len(missing), len(order), share):
+            i = next(iter(missing))
+            first = BrokenFrameError(missing[i], "missing", int(self.frame_ids[i]))
+            problem = skipped_share_problem(len(missing), len(order), share, first, partial=False)
+            raise BadInputError(self.root / FRAMES_PARQUET, problem)
+        skipped, first = 0, None
         keep_frame_memory()
         workers = workers or default_workers()
         prefetch = prefetch or 2 * workers
         with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="semmap-decode") as pool:
-            for fut in bounded_map(pool, lambda i: self.load_frame(i, rgb, depth), order, prefetch):
+            present = [i for i in order if i not in missing]
+            decoded = bounded_map(pool, lambda i: self.load_frame(i, rgb, depth), present, prefetch)
+            for read, i in enumerate(order, 1):
                 try:
-                    yield fut.result()
+                    if i in missing:  # not worth a decoder's time (nor its pose's checks)
+                        raise BrokenFrameError(missing[i], "missing", int(self.frame_ids[i]))
+                    yield next(decoded).result()
                 except BrokenFrameError as exc:
                     if strict:
                         raise
+                    skipped, first = skipped + 1, first or exc
+                    if share is not None and too_many_skipped(skipped, len(order), share):
+                        problem = skipped_share_problem(skipped, len(order), share, first, read < len(order))
+                        raise BadInputError(self.root / FRAMES_PARQUET, problem) from None
                     self.skipped.append(SkippedFrame(exc.frame, exc.path or "", exc.problem))
                     log.warning("skipping frame %d: %s", exc.frame, exc)
                     if on_skip is not None:
                         on_skip(exc)
+
+    def _missing_files(self, order: list[int], rgb: bool, depth: bool) -> dict[int, Path]:
+        """The rows of `order` with an image file to decode that is absent, each with the first such file
+        (rgb before depth, as load_frame reads them), in reading order: one stat per file, no decoding."""
+        columns = [paths for paths, wanted in ((self.rgb_paths, rgb), (self.depth_paths, depth)) if wanted]
+        missing: dict[int, Path] = {}
+        for i in order:
+            files = (self.root / paths[i] for paths in columns if paths[i] is not None)
+            absent = next((f for f in files if not f.is_file()), None)
+            if absent is not None:
+                missing[i] = absent
+        return missing
+
+
+def too_many_skipped(skipped: int, total: int, share: float) -> bool:
+    """Whether `skipped` broken frames out of `total` read exceed the share a stage accepts."""
+    return skipped > share * total
+
+
+def skipped_share_problem(
+    skipped: int, total: int, share: float, first: BrokenFrameError, partial: bool
+) -> str:
+    """The problem message of too_many_skipped; `partial`: reading stopped there, so `skipped` is a
+    lower bound."""
+    return (
+        f"{'at least ' if partial else ''}{skipped} of {total} frames are missing or broken (more than"
+        f" max_skipped_share {share:g}); first: frame {first.frame}: {first}"
+    )
 
 
 def _is_covariance(cov: np.ndarray) -> bool:

@@ -17,10 +17,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError, BrokenFrameError
-from pipelines.io.scan_format import DETECTIONS_COLUMN_TYPES, FRAMES_PARQUET, GT_DIR, column_type_problem
-from pipelines.io.scan_reader import Scan
+from pipelines.io.detections import NO_MASK, read_scan_detections
+from pipelines.io.scan_format import FRAMES_PARQUET, GT_DIR
+from pipelines.io.scan_reader import DEFAULT_MAX_SKIPPED_SHARE, Scan, skipped_share_problem, too_many_skipped
 
-DETECTION_COLUMNS = tuple(DETECTIONS_COLUMN_TYPES)
 _DEPTH_SAMPLE_STRIDE = 8
 
 
@@ -99,12 +99,14 @@ def _scan_frames(scan: Scan, report: ValidationReport, on_frame: Callable[[], No
     samples: list[np.ndarray] = []
     positions: list[np.ndarray] = []
 
-    def broken(exc: BrokenFrameError) -> None:
-        report.problems.append((exc.path or "", exc.problem))
+    broken: list[BrokenFrameError] = []
+
+    def skip(exc: BrokenFrameError) -> None:
+        broken.append(exc)
         if on_frame:
             on_frame()
 
-    for f in scan.iter_frames(on_skip=broken):
+    for f in scan.iter_frames(on_skip=skip, max_skipped_share=None):
         positions.append(f.T_world_cam[:3, 3])
         if f.depth is not None:
             ok = f.depth > 0
@@ -114,6 +116,7 @@ def _scan_frames(scan: Scan, report: ValidationReport, on_frame: Callable[[], No
             samples.append(sub[sub > 0])
         if on_frame:
             on_frame()
+    report.problems.extend(_broken_frame_problems(scan, broken))
     pos = np.asarray(positions).reshape(-1, 3)
     depth = np.concatenate(samples) if samples else np.zeros(0)
     report.summary.update(
@@ -128,40 +131,35 @@ def _scan_frames(scan: Scan, report: ValidationReport, on_frame: Callable[[], No
     )
 
 
+def _broken_frame_problems(scan: Scan, broken: list[BrokenFrameError]) -> list[tuple[str, str]]:
+    """One problem per broken frame; or, when more are broken than a stage accepts by default (it would
+    fail), the one line with the counts that the stage would print, instead of thousands."""
+    share = DEFAULT_MAX_SKIPPED_SHARE
+    if too_many_skipped(len(broken), len(scan), share):
+        problem = skipped_share_problem(len(broken), len(scan), share, broken[0], partial=False)
+        return [(str(scan.root / FRAMES_PARQUET), problem)]
+    return [(exc.path or "", exc.problem) for exc in broken]
+
+
 def _check_detections(scan: Scan, report: ValidationReport) -> None:
+    """Read detections.parquet as the stages do (read_scan_detections: columns, types, every row's
+    values and mask path), then check that every mask file is there."""
     path = scan.detections_path
     report.summary["detections"] = 0
     if not path.is_file():
         return
     try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        report.problems.append((str(path), f"unreadable Parquet ({str(exc).splitlines()[0]})"))
+        dets = read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, "")
+    except BadInputError as exc:
+        report.problems.append((exc.path or str(path), exc.problem))
         return
-    missing = [c for c in DETECTION_COLUMNS if c not in table.column_names]
-    if missing:
-        report.problems.append((str(path), f"missing columns: {', '.join(missing)}"))
-        return
-    problem = column_type_problem(table.schema, DETECTIONS_COLUMN_TYPES)
-    if problem is not None:
-        report.problems.append((str(path), problem))
-        return
-    report.summary["detections"] = table.num_rows
-    if any(len(b) != 4 for b in table.column("box").to_pylist() if b is not None):
-        report.problems.append((str(path), "every box must have 4 values"))
-    frames = set(table.column("frame").to_pylist())
-    unknown = frames - set(scan.frame_ids.tolist())
-    if unknown:
-        report.problems.append((str(path), f"detections for {len(unknown)} frames not in {FRAMES_PARQUET}"))
-    k = len(scan.meta.labels)
-    lengths = {len(p) for p in table.column("probs").to_pylist() if p is not None}
-    if lengths - {k, k + 1}:
-        report.problems.append(
-            (
-                str(path),
-                f"probs must have {k} values (the labels of scan.json), got lengths {sorted(lengths)}",
+    report.summary["detections"] = len(dets)
+    for row in np.flatnonzero(dets.mask != NO_MASK):
+        mask = scan.root / dets.mask[row]
+        if not mask.is_file():
+            report.problems.append(
+                (str(mask), f"missing mask file ({path.name} row {row}, frame {dets.frame[row]})")
             )
-        )
 
 
 def _check_gt(scan: Scan, report: ValidationReport) -> None:

@@ -106,7 +106,11 @@ def run(
         progress.start(len(rows), "map keyframes")
         t_loop = time.perf_counter()
         frames = scan.iter_frames(
-            indices=rows, depth=lifted, strict=strict, on_skip=lambda e: progress.warn(str(e))
+            indices=rows,
+            depth=lifted,
+            strict=strict,
+            on_skip=lambda e: progress.warn(str(e)),
+            max_skipped_share=config["max_skipped_share"],
         )
         for frame in frames:
             t = time.perf_counter()

@@ -4,6 +4,7 @@ work on the 7-Scenes kitchen) and named presets. docs/localize.md lists the same
 from __future__ import annotations
 
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 
 DETECTORS = ("sift", "orb", "akaze", "brisk")
 MATCHERS = ("nn", "ratio", "coplamatch")
@@ -11,6 +12,7 @@ MATCHERS = ("nn", "ratio", "coplamatch")
 _FRAMES = {
     "frame_stride": Param(1, "use the frames whose id % frame_stride == frame_offset (1: every frame)"),
     "frame_offset": Param(0, "see frame_stride"),
+    **READ_CONFIG,
 }
 
 BUILD_CONFIG: dict[str, Param] = {

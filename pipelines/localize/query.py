@@ -233,7 +233,11 @@ def run(
         use_depth = uses_query_depth(config, queries)
         progress.start(len(rows), "queries")
         for frame in queries.iter_frames(
-            indices=rows, depth=use_depth, strict=strict, on_skip=lambda e: progress.warn(str(e))
+            indices=rows,
+            depth=use_depth,
+            strict=strict,
+            on_skip=lambda e: progress.warn(str(e)),
+            max_skipped_share=config["max_skipped_share"],
         ):
             if frame.rgb is None:
                 results.append(QueryResult(frame.frame, reason="no image"))

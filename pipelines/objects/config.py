@@ -9,6 +9,7 @@ image). The defaults were tuned on synthetic scans of seeds ≥ 10 (the benchmar
 from __future__ import annotations
 
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 
 BACKEND_BOXES = "boxes"
 BACKEND_VOXELS = "voxels"  # Voxeland; its keys: pipelines/objects/voxels/config.py
@@ -150,6 +151,7 @@ CONFIG: dict[str, Param] = {
     "remove_below": Param(0.3, "objects whose existence falls below this are removed"),
     # output
     "min_observations": Param(3, "objects fused from fewer detections are not written (unconfirmed)"),
+    **READ_CONFIG,
 }
 
 PRESETS: dict[str, dict] = {

@@ -18,10 +18,10 @@ import numpy as np
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.detections.mask_files import read_mask
-from pipelines.errors import BadInputError, BrokenFrameError
+from pipelines.errors import BrokenFrameError
 from pipelines.io.detections import NO_MASK, THING, Detections, read_scan_detections
 from pipelines.io.parallel import bounded_map, default_workers
-from pipelines.io.scan_reader import Frame, Scan
+from pipelines.io.scan_reader import DEFAULT_MAX_SKIPPED_SHARE, Frame, Scan
 
 
 @dataclass
@@ -52,14 +52,6 @@ def load_detections(scan: Scan) -> Detections:
     path = scan.detections_path
     missing = "the object map needs detections (run `semmap detect` first)"
     dets = read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, missing)
-    bad = ~np.all(np.isfinite(dets.probs), axis=1) | (dets.probs.min(axis=1, initial=0) < 0)
-    bad |= ~np.all(np.isfinite(dets.box), axis=1) | (dets.box[:, 2] < dets.box[:, 0])
-    bad |= (dets.box[:, 3] < dets.box[:, 1]) | ~np.isfinite(dets.score)
-    if bad.any():
-        raise BadInputError(
-            path,
-            f"row {np.flatnonzero(bad)[0]}: probs, score and box must be finite, probs ≥ 0, x0 ≤ x1, y0 ≤ y1",
-        )
     return dets.select(dets.kind == THING)
 
 
@@ -71,9 +63,10 @@ def iter_inputs(
     *,
     strict: bool = False,
     on_skip: Callable[[BrokenFrameError], None] | None = None,
+    max_skipped_share: float = DEFAULT_MAX_SKIPPED_SHARE,
 ) -> Iterator[tuple[Frame, FrameView, FrameDetections]]:
     """Yield each usable frame with its view and detections, in scan order (broken frames skipped
-    unless `strict`, as Scan.iter_frames does)."""
+    unless `strict`, and too many of them an error, as Scan.iter_frames does)."""
     by_frame = dets.by_frame()
     empty = np.zeros(0, np.int64)
     W, H = scan.camera.width, scan.camera.height
@@ -95,7 +88,10 @@ def iter_inputs(
     workers = default_workers()
     with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="semmap-masks") as pool:
         ahead = bounded_map(pool, load, range(len(scan)), 2 * workers)
-        for frame in scan.iter_frames(rgb=False, strict=strict, on_skip=on_skip):
+        frames = scan.iter_frames(
+            rgb=False, strict=strict, on_skip=on_skip, max_skipped_share=max_skipped_share
+        )
+        for frame in frames:
             for fut in ahead:
                 i, fd = fut.result()
                 if i == frame.index:

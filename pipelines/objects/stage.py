@@ -81,6 +81,7 @@ def run(
             default_cov,
             strict=strict,
             on_skip=lambda e: progress.warn(str(e)),
+            max_skipped_share=config["max_skipped_share"],
         ):
             timings["decode_wait"] += time.perf_counter() - t_wait
             timings["masks_decode"] += fd.decode_s

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     # the frames' clouds
@@ -40,6 +41,7 @@ CONFIG: dict[str, Param] = {
         " evidence, so each prior covariance is inflated by 2 × this / the frame interval (at least 1)",
     ),
     "pose_sigma": Param([0.05, 2.0], "[m, deg] isotropic prior for scans without pose_cov"),
+    **READ_CONFIG,
 }
 PRESETS: dict[str, dict] = {"default": {}}
 DEFAULT_PRESET = "default"

@@ -62,7 +62,13 @@ def run(
     default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
     rows, clouds, poses, covs, stamps = [], [], [], [], []
     progress.start(len(scan), "clouds")
-    for f in scan.iter_frames(rgb=False, strict=strict, on_skip=lambda e: progress.warn(str(e))):
+    frames = scan.iter_frames(
+        rgb=False,
+        strict=strict,
+        on_skip=lambda e: progress.warn(str(e)),
+        max_skipped_share=config["max_skipped_share"],
+    )
+    for f in frames:
         rows.append(f.index)
         clouds.append(world_cloud(scan.camera, f.depth, f.T_world_cam, config))
         poses.append(f.T_world_cam)

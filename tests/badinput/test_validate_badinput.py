@@ -54,12 +54,31 @@ def _pose(scan: Path, T: np.ndarray) -> Path:
     return edit_rows(set_row(BAD, T_world_cam=np.asarray(T, float).reshape(16).tolist()))(scan)
 
 
-def _detections(scan: Path, **column: object) -> Path:
-    """A detections.parquet of 3 rows, valid for the factory's 2 labels unless `column` overrides one."""
+def _detections(scan: Path, at: int | None = None, drop: str | None = None, **column: object) -> Path:
+    """A detections.parquet of 3 rows (frames 0–2, without masks), valid for the factory's 2 labels
+    unless `column` overrides one (in row `at`, else in every row) or `drop` drops one."""
     path = scan / DETECTIONS_PARQUET
-    row = {"frame": 0, "det": 0, "label": "chair", "score": 0.9, "probs": [0.6, 0.4], "box": [1, 2, 3, 4]}
-    pq.write_table(pa.Table.from_pylist([{**row, "frame": f, **column} for f in range(3)]), path)
+    row = {
+        "frame": 0, "det": 0, "label": "chair", "label_index": 0, "score": 0.9, "probs": [0.6, 0.4],
+        "box": [1, 2, 3, 4], "mask": "", "kind": "thing",
+    }  # fmt: skip
+    rows = [{**row, "frame": f, **(column if at in (None, f) else {})} for f in range(3)]
+    if drop:
+        rows = [{k: v for k, v in r.items() if k != drop} for r in rows]
+    pq.write_table(pa.Table.from_pylist(rows), path)
     return path
+
+
+def _missing_mask(scan: Path) -> Path:
+    """Detections with masks (frames 0–2), row 1's mask file absent; the file at fault is that mask."""
+    (scan / "masks").mkdir()
+    names = [f"masks/{f:06d}_000.png" for f in range(3)]
+    for name in (names[0], names[2]):
+        write_image(scan / name, np.full((H, W), 255, np.uint8))
+    path = _detections(scan)
+    table = pq.read_table(path)
+    pq.write_table(table.set_column(table.schema.get_field_index("mask"), "mask", pa.array(names)), path)
+    return scan / names[1]
 
 
 def _dangling_rgb(scan: Path) -> Path:
@@ -101,7 +120,27 @@ CASES = [
         "unknown format version 'semmap-scan/9'",
     ),
     Case("missing_camera_key", edit_camera(fy=None), "camera must have the keys"),
-    Case("camera_value_not_number", edit_camera(cx="middle"), "camera values must be numbers"),
+    Case("camera_value_not_number", edit_camera(cx="middle"), "camera cx must be a number, got 'middle'"),
+    Case("camera_number_as_string", edit_camera(fx="57.6"), "camera fx must be a number, got '57.6' (str)"),
+    Case("camera_width_as_string", edit_camera(width="64"), "camera width must be a number, got '64' (str)"),
+    Case("camera_width_bool", edit_camera(width=True), "camera width must be a number, got True (bool)"),
+    Case("camera_width_fraction", edit_camera(width=64.5), "camera width must be an integer, got 64.5"),
+    Case("camera_value_null", edit_camera(cy=float("nan")), "camera values must be finite"),
+    Case(
+        "name_not_string",
+        lambda s: edit_json(s / SCAN_JSON, lambda d: d.update(name=7)),
+        "name must be a string, got 7",
+    ),
+    Case(
+        "source_not_object",
+        lambda s: edit_json(s / SCAN_JSON, lambda d: d.update(source="tum")),
+        "source must be a JSON object",
+    ),
+    Case(
+        "duplicate_labels",
+        lambda s: edit_json(s / SCAN_JSON, lambda d: d.update(labels=["chair", "chair"])),
+        "labels must be unique",
+    ),
     Case("negative_focal_length", edit_camera(fx=-57.6), "focal length must be positive"),
     Case("zero_width", edit_camera(width=0), "camera size must be positive"),
     Case("zero_depth_scale", edit_camera(depth_scale=0), "depth_scale must be positive"),
@@ -167,7 +206,7 @@ CASES = [
         "(frame 3): pose_cov is not a finite symmetric positive semi-definite",
     ),
     Case("mixed_depth", edit_rows(set_row(BAD, depth=None)), "7 frames have depth and 1 do not"),
-    Case("detections_unreadable", lambda s: garbage(_detections(s)), "unreadable Parquet"),
+    Case("detections_unreadable", lambda s: garbage(_detections(s)), "unreadable detections"),
     Case(
         "detections_probs_not_a_list",
         lambda s: _detections(s, probs=0.5),
@@ -177,8 +216,84 @@ CASES = [
     Case(
         "detections_wrong_probs_length",
         lambda s: _detections(s, probs=[0.2] * 5),
-        "probs must have 2 values (the labels of scan.json), got lengths [5]",
+        "probs must have 2 or 3 values, got 5",
     ),
+    Case(
+        "rgb_absolute_path",
+        edit_rows(set_row(BAD, rgb="/etc/passwd")),
+        "row 3 (frame 3): rgb path '/etc/passwd' leaves the scan folder (stored paths are relative,",
+    ),
+    Case(
+        "depth_parent_path",
+        edit_rows(set_row(BAD, depth="../x.png")),
+        "row 3 (frame 3): depth path '../x.png' leaves the scan folder",
+    ),
+    Case(
+        "rgb_climbing_path",
+        edit_rows(set_row(BAD, rgb="rgb/../../scan2/rgb/000003.png")),
+        "row 3 (frame 3): rgb path 'rgb/../../scan2/rgb/000003.png' leaves the scan folder",
+    ),
+    Case(
+        "detections_missing_column",
+        lambda s: _detections(s, drop="kind"),
+        "missing columns: kind",
+    ),
+    Case(
+        "detections_nan_box",
+        lambda s: _detections(s, at=1, box=[1, float("nan"), 3, 4]),
+        "row 1 (frame 1): box has NaN or infinite values: [1.0, nan, 3.0, 4.0]",
+    ),
+    Case(
+        "detections_inverted_box",
+        lambda s: _detections(s, at=1, box=[3, 2, 1, 4]),
+        "row 1 (frame 1): box is inverted (x1 < x0 or y1 < y0): [3.0, 2.0, 1.0, 4.0]",
+    ),
+    Case(
+        "detections_inverted_box_y",
+        lambda s: _detections(s, at=1, box=[1, 4, 3, 2]),
+        "row 1 (frame 1): box is inverted (x1 < x0 or y1 < y0): [1.0, 4.0, 3.0, 2.0]",
+    ),
+    Case(
+        "detections_score_above_1",
+        lambda s: _detections(s, at=1, score=1.5),
+        "row 1 (frame 1): score must be in [0, 1], got 1.5",
+    ),
+    Case(
+        "detections_nan_score",
+        lambda s: _detections(s, at=1, score=float("nan")),
+        "row 1 (frame 1): score must be in [0, 1], got nan",
+    ),
+    Case(
+        "detections_negative_probs",
+        lambda s: _detections(s, at=1, probs=[-0.2, 1.2]),
+        "row 1 (frame 1): probs must be finite and in [0, 1]",
+    ),
+    Case(
+        "detections_label_index_out_of_range",
+        lambda s: _detections(s, at=1, label_index=3),
+        "row 1 (frame 1): label_index must be in [-1, 2], got 3",
+    ),
+    Case(
+        "detections_unknown_kind",
+        lambda s: _detections(s, at=1, kind="object"),
+        "row 1 (frame 1): kind must be 'thing' or 'stuff', got 'object'",
+    ),
+    Case(
+        "detections_unknown_frame",
+        lambda s: _detections(s, frame=99),
+        "frame 99 is not in frames.parquet",
+    ),
+    Case(
+        "mask_absolute_path",
+        lambda s: _detections(s, at=1, mask="/etc/passwd"),
+        "row 1 (frame 1): mask path '/etc/passwd' leaves the scan folder",
+    ),
+    Case(
+        "mask_parent_path",
+        lambda s: _detections(s, at=1, mask="masks/../../x.png"),
+        "row 1 (frame 1): mask path 'masks/../../x.png' leaves the scan folder",
+    ),
+    Case("mask_missing", _missing_mask, "missing mask file (detections.parquet row 1, frame 1)"),
     Case("gt_unreadable", lambda s: write_text(s / GT_DIR / "floorplan.json", "{walls: ["), "unreadable"),
 ]
 

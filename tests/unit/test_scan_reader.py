@@ -14,7 +14,7 @@ import pytest
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import make_T, so3_exp
-from pipelines.errors import BrokenFrameError
+from pipelines.errors import BadInputError, BrokenFrameError
 from pipelines.io.parallel import bounded_map
 from pipelines.io.scan_format import FRAMES_PARQUET, ScanMeta
 from pipelines.io.scan_reader import Frame, Scan
@@ -203,3 +203,108 @@ def test_closing_bounded_map_early_cancels_the_rest() -> None:
         gate.set()
         assert first.result() == 0
     assert started == [0], "queued futures were cancelled, not run"
+
+
+# -- max_skipped_share: N = 9 frames, ids 3, 13, 23, …
+
+
+def _file(written: Written, column: str, row: int) -> Path:
+    return written.root / column / f"{written.frame_ids[row]:06d}.png"
+
+
+def _share_error(
+    written: Written, n: int, share: float, row: int, path: Path, problem: str, *, partial: bool
+) -> str:
+    first = f"first: frame {written.frame_ids[row]}: {path}: {problem}"
+    counts = f"{'at least ' if partial else ''}{n} of {N} frames are missing or broken"
+    return f"{written.root / FRAMES_PARQUET}: {counts} (more than max_skipped_share {share:g}); {first}"
+
+
+def _read(scan: Scan, **options: Any) -> tuple[list[int], BadInputError | None]:
+    """The rows a pass yields before it ends or fails, and its BadInputError (None when it ends)."""
+    rows: list[int] = []
+    try:
+        rows.extend(f.index for f in scan.iter_frames(**options))
+    except BadInputError as exc:
+        return rows, exc
+    return rows, None
+
+
+def test_too_many_missing_files_fail_before_reading(written: Written) -> None:
+    """5 of 9 depth files gone: more than half, found by their absence before any frame is decoded."""
+    for row in (1, 2, 4, 6, 8):
+        _file(written, "depth", row).unlink()
+    scan = Scan.open(written.root)
+    rows, err = _read(scan, rgb=False)
+    assert rows == [] and type(err) is BadInputError
+    assert str(err) == _share_error(written, 5, 0.5, 1, _file(written, "depth", 1), "missing", partial=False)
+    assert scan.skipped == []
+    rows, err = _read(scan, rgb=False, max_skipped_share=0.6)  # 5 ≤ 0.6 × 9: the pass goes on
+    assert (rows, err) == ([0, 3, 5, 7], None)
+    assert [s.frame for s in scan.skipped] == [written.frame_ids[r] for r in (1, 2, 4, 6, 8)]
+    assert _read(Scan.open(written.root), depth=False) == (list(range(N)), None)  # depth not read
+
+
+def test_too_many_broken_frames_stop_the_pass_once_certain(written: Written) -> None:
+    """Truncated colour images (found only by decoding) in rows 0–4: the fifth decides it, rows 5–8
+    are never yielded and the count is a lower bound."""
+    for row in range(5):
+        truncate(_file(written, "rgb", row))
+    rows, err = _read(Scan.open(written.root), depth=False)
+    first = _file(written, "rgb", 0)
+    assert rows == [] and str(err) == _share_error(
+        written, 5, 0.5, 0, first, "unreadable or truncated image", partial=True
+    )
+    assert _read(Scan.open(written.root), depth=False, max_skipped_share=None) == ([5, 6, 7, 8], None)
+
+
+def test_the_last_frames_decide_with_the_exact_count(written: Written) -> None:
+    for row in range(4, N):
+        truncate(_file(written, "rgb", row))
+    rows, err = _read(Scan.open(written.root), depth=False)
+    assert rows == [0, 1, 2, 3]
+    assert str(err) == _share_error(
+        written, 5, 0.5, 4, _file(written, "rgb", 4), "unreadable or truncated image", partial=False
+    )
+
+
+def test_the_share_applies_to_the_frames_read(written: Written) -> None:
+    """With indices, the share is of those frames; strict still raises the first broken frame."""
+    _file(written, "rgb", 1).unlink()
+    _file(written, "rgb", 2).unlink()
+    rows, err = _read(Scan.open(written.root), indices=[1, 2, 3])
+    assert rows == [] and "2 of 3 frames are missing or broken" in str(err)
+    assert _read(Scan.open(written.root)) == ([0, *range(3, N)], None)  # 2 of 9
+    with pytest.raises(BrokenFrameError):
+        list(Scan.open(written.root).iter_frames(indices=[1, 2, 3], strict=True))
+    rows, err = _read(Scan.open(written.root), max_skipped_share=0.0)
+    assert rows == [] and "2 of 9 frames" in str(err)
+
+
+@pytest.mark.parametrize("column", ["rgb", "depth"])
+@pytest.mark.parametrize(
+    "stored", ["/etc/passwd", "../x.png", "rgb/../../x.png", "C:\\x.png", "\\\\host\\x.png"]
+)
+def test_stored_paths_that_leave_the_scan_are_refused(written: Written, column: str, stored: str) -> None:
+    edit_rows(set_row(4, **{column: stored}))(written.root)
+    with pytest.raises(BadInputError) as err:
+        Scan.open(written.root)
+    assert str(err.value) == (
+        f"{written.root / FRAMES_PARQUET}: row 4 (frame {written.frame_ids[4]}): {column} path {stored!r}"
+        " leaves the scan folder (stored paths are relative, without '..')"
+    )
+
+
+def test_symlinks_inside_the_scan_may_point_anywhere(written: Written, tmp_path: Path) -> None:
+    """As `import --link` makes them: the stored path is relative and inside, the link is absolute."""
+    outside = tmp_path / "dataset"
+    outside.mkdir()
+    for row in range(N):
+        link = _file(written, "rgb", row)
+        link.rename(outside / link.name)
+        link.symlink_to((outside / link.name).resolve())
+    (written.root / "depth").rename(outside / "depth")
+    (written.root / "depth").symlink_to(outside / "depth", target_is_directory=True)
+    frames = list(Scan.open(written.root).iter_frames())
+    assert len(frames) == N
+    np.testing.assert_array_equal(frames[3].rgb, written.rgbs[3])

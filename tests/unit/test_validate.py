@@ -18,6 +18,11 @@ from tests.factories import make_scan
 FRAMES, W, H = 8, 64, 48
 STEP_M = 0.05  # the factory's camera moves 5 cm along x per frame
 FPS = 30.0
+# a detections.parquet row (docs/detections-format.md) without mask
+ROW = {
+    "frame": 0, "det": 0, "label": "chair", "label_index": 0, "score": 0.8, "probs": [0.6, 0.4],
+    "box": [0, 0, 1, 1], "mask": "", "kind": "thing",
+}  # fmt: skip
 
 
 def test_summary_of_a_factory_scan(tiny_scan: Path) -> None:
@@ -78,7 +83,7 @@ def test_ground_truth_and_detections_are_listed(tiny_scan: Path) -> None:
         pa.table({"instance": [1, 2], "label": ["chair", "table"]}), tiny_scan / GT_DIR / "objects.parquet"
     )
     rows = [
-        {"frame": f, "det": d, "label": "chair", "score": 0.8, "probs": [0.7, 0.2, 0.1], "box": [0, 0, 9, 9]}
+        {**ROW, "frame": f, "det": d, "probs": [0.7, 0.2, 0.1], "box": [0, 0, 9, 9]}
         for f in range(3)
         for d in range(2)
     ]
@@ -91,8 +96,8 @@ def test_ground_truth_and_detections_are_listed(tiny_scan: Path) -> None:
 
 
 def test_detections_for_unknown_frames(tiny_scan: Path) -> None:
-    rows = [{"frame": 99, "det": 0, "label": "chair", "score": 0.8, "probs": [0.6, 0.4], "box": [0, 0, 1, 1]}]
+    rows = [{**ROW, "frame": 99}]
     pq.write_table(pa.Table.from_pylist(rows), tiny_scan / DETECTIONS_PARQUET)
     assert validate_scan(tiny_scan).problems == [
-        (str(tiny_scan / DETECTIONS_PARQUET), "detections for 1 frames not in frames.parquet")
+        (str(tiny_scan / DETECTIONS_PARQUET), "frame 99 is not in frames.parquet")
     ]

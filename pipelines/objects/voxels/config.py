@@ -6,6 +6,7 @@ docs/voxels.md lists the same keys. Lengths in metres; pixel strides at the scan
 from __future__ import annotations
 
 from pipelines.io.config import Param
+from pipelines.io.scan_reader import READ_CONFIG
 from pipelines.objects import config as shared
 
 VOXEL_SIZE_RANGE_M = (0.02, 0.10)
@@ -84,6 +85,7 @@ CONFIG: dict[str, Param] = {
     "vlm_evidence": Param(2.0, "evidence an answer adds to the named category"),
     "vlm_max_instances": Param(20, "most uncertain instances asked about, at most"),
     "vlm_timeout_s": Param(60.0, "seconds to wait for one answer"),
+    **READ_CONFIG,
 }
 
 PRESETS: dict[str, dict] = {
