@@ -32,7 +32,6 @@ import numpy as np
 
 from pipelines import __version__
 from pipelines.detections.depth_masks import object_mask, pixel_range
-from pipelines.detections.detect_config import check_ranges
 from pipelines.detections.mask_files import link_or_copy, mask_name, write_mask
 from pipelines.detections.runners import open_detector
 from pipelines.detections.runners.common import Detector, Kept, class_probs
@@ -264,7 +263,6 @@ def run(
     t_start = time.perf_counter()
     progress = progress or SilentProgress()
     model = Path(model)
-    check_ranges(config)
     if not scan.has_rgb:
         raise BadInputError(scan.root / FRAMES_PARQUET, "detection needs colour images (column rgb is empty)")
     detector = open_detector(model, arch, config, labels)

@@ -3,7 +3,7 @@ what it does, and the named presets. docs/floorplan.md lists the same keys."""
 
 from __future__ import annotations
 
-from pipelines.io.config import Param
+from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, SHARE, Param, Range
 from pipelines.io.scan_reader import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
@@ -11,12 +11,19 @@ CONFIG: dict[str, Param] = {
     "sample_width": Param(
         160,
         "depth is sampled on a grid about this many samples wide (stride = image width // it; 4 at 640×480)",
+        bounds=AT_LEAST_ONE,
     ),
-    "min_depth_m": Param(0.3, "nearest depth used (m)"),
-    "max_depth_m": Param(4.5, "farthest depth used (m): beyond it Kinect-class noise swamps wall planes"),
-    "normal_smooth": Param(3, "box filter (samples) over the point grid before differencing for normals"),
+    "min_depth_m": Param(0.3, "nearest depth used (m)", bounds=NON_NEGATIVE),
+    "max_depth_m": Param(
+        4.5, "farthest depth used (m): beyond it Kinect-class noise swamps wall planes", bounds=POSITIVE
+    ),
+    "normal_smooth": Param(
+        3, "box filter (samples) over the point grid before differencing for normals", bounds=AT_LEAST_ONE
+    ),
     "horizontal_tol_deg": Param(
-        12.0, "a point is a wall candidate when its normal is this close to horizontal"
+        12.0,
+        "a point is a wall candidate when its normal is this close to horizontal",
+        bounds=Range(0, 90, lo_open=True),
     ),
     "wall_mask": Param(
         "auto",
@@ -24,17 +31,35 @@ CONFIG: dict[str, Param] = {
         ("auto", "off"),
     ),
     # per-frame patches (item 2)
-    "azimuth_bin_deg": Param(2.0, "azimuth histogram bin of the per-frame clustering (deg, circular)"),
-    "azimuth_window_deg": Param(8.0, "points within this azimuth of a histogram peak join its cluster (deg)"),
-    "offset_bin_m": Param(0.02, "offset histogram bin within one azimuth cluster (m)"),
-    "inlier_m": Param(0.05, "point-to-plane distance of a patch's inliers (m)"),
-    "min_patch_fraction": Param(0.006, "fewest inlier samples of a patch, as a share of the frame's samples"),
-    "min_patch_width_m": Param(0.4, "narrowest patch along the wall (geometry only; m)"),
-    "min_patch_height_m": Param(0.8, "lowest patch (geometry only; m): furniture sides are shorter"),
-    "mask_min_width_m": Param(0.25, "narrowest patch when a wall mask selects the pixels (m)"),
-    "mask_min_height_m": Param(0.3, "lowest patch when a wall mask selects the pixels (m)"),
-    "split_gap_m": Param(0.5, "a gap this wide along a patch splits it into two patches (m)"),
-    "vertical_tol_deg": Param(3.0, "patches whose fitted normal is further from horizontal are rejected"),
+    "azimuth_bin_deg": Param(
+        2.0, "azimuth histogram bin of the per-frame clustering (deg, circular)", bounds=POSITIVE
+    ),
+    "azimuth_window_deg": Param(
+        8.0, "points within this azimuth of a histogram peak join its cluster (deg)", bounds=POSITIVE
+    ),
+    "offset_bin_m": Param(0.02, "offset histogram bin within one azimuth cluster (m)", bounds=POSITIVE),
+    "inlier_m": Param(0.05, "point-to-plane distance of a patch's inliers (m)", bounds=POSITIVE),
+    "min_patch_fraction": Param(
+        0.006, "fewest inlier samples of a patch, as a share of the frame's samples", bounds=SHARE
+    ),
+    "min_patch_width_m": Param(0.4, "narrowest patch along the wall (geometry only; m)", bounds=NON_NEGATIVE),
+    "min_patch_height_m": Param(
+        0.8, "lowest patch (geometry only; m): furniture sides are shorter", bounds=NON_NEGATIVE
+    ),
+    "mask_min_width_m": Param(
+        0.25, "narrowest patch when a wall mask selects the pixels (m)", bounds=NON_NEGATIVE
+    ),
+    "mask_min_height_m": Param(
+        0.3, "lowest patch when a wall mask selects the pixels (m)", bounds=NON_NEGATIVE
+    ),
+    "split_gap_m": Param(
+        0.5, "a gap this wide along a patch splits it into two patches (m)", bounds=POSITIVE
+    ),
+    "vertical_tol_deg": Param(
+        3.0,
+        "patches whose fitted normal is further from horizontal are rejected",
+        bounds=Range(0, 90, lo_open=True),
+    ),
     # uncertainty (item 3)
     "pose_uncertainty": Param(
         True, "propagate the 6×6 pose covariance into the patches (false: exact poses)"
@@ -44,58 +69,97 @@ CONFIG: dict[str, Param] = {
         "covariance: fuse by information; equal: every observation weighs the same",
         ("covariance", "equal"),
     ),
-    "pose_sigma": Param([0.02, 1.0], "[m, deg] isotropic pose noise for frames without pose_cov"),
-    "fit_sigma_floor_m": Param(
-        0.004, "floor on the point-to-plane noise of a fit (m): depth errors are spatially correlated"
+    "pose_sigma": Param(
+        [0.02, 1.0], "[m, deg] isotropic pose noise for frames without pose_cov", bounds=NON_NEGATIVE
     ),
-    "max_sigma_azimuth_deg": Param(8.0, "observations with a larger azimuth std are dropped (deg)"),
-    "max_sigma_offset_m": Param(0.3, "observations with a larger offset std are dropped (m)"),
+    "fit_sigma_floor_m": Param(
+        0.004,
+        "floor on the point-to-plane noise of a fit (m): depth errors are spatially correlated",
+        bounds=NON_NEGATIVE,
+    ),
+    "max_sigma_azimuth_deg": Param(
+        8.0, "observations with a larger azimuth std are dropped (deg)", bounds=POSITIVE
+    ),
+    "max_sigma_offset_m": Param(
+        0.3, "observations with a larger offset std are dropped (m)", bounds=POSITIVE
+    ),
     "pose_correlation_s": Param(
         4.0,
         "pose errors are treated as fully correlated within this time and independent across it (s; 0:"
         " every frame independent, the original Sigma-FP fusion)",
+        bounds=NON_NEGATIVE,
     ),
     # association and fusion (item 4)
-    "gate_chi2": Param(16.27, "Mahalanobis gate of a patch against a wall (χ²₃, 99.9 %)"),
-    "bin_azimuth_deg": Param(15.0, "azimuth bin of the wall index (deg, wraps around)"),
-    "bin_offset_m": Param(0.5, "offset bin of the wall index (m)"),
-    "overlap_gap_m": Param(0.6, "a patch joins a wall only if they overlap or leave at most this gap (m)"),
-    "min_observations": Param(3, "walls seen in fewer frames are dropped"),
+    "gate_chi2": Param(16.27, "Mahalanobis gate of a patch against a wall (χ²₃, 99.9 %)", bounds=POSITIVE),
+    "bin_azimuth_deg": Param(15.0, "azimuth bin of the wall index (deg, wraps around)", bounds=POSITIVE),
+    "bin_offset_m": Param(0.5, "offset bin of the wall index (m)", bounds=POSITIVE),
+    "overlap_gap_m": Param(
+        0.6, "a patch joins a wall only if they overlap or leave at most this gap (m)", bounds=NON_NEGATIVE
+    ),
+    "min_observations": Param(3, "walls seen in fewer frames are dropped", bounds=AT_LEAST_ONE),
     # thickness (item 5)
-    "thickness_min_m": Param(0.04, "thinnest wall paired from two antiparallel faces (m)"),
-    "thickness_max_m": Param(0.45, "thickest wall paired from two antiparallel faces (m)"),
-    "parallel_tol_deg": Param(5.0, "faces or walls this close in direction count as parallel (deg)"),
-    "default_thickness_m": Param(0.15, "thickness of walls seen from one side only (flagged unobserved)"),
+    "thickness_min_m": Param(
+        0.04, "thinnest wall paired from two antiparallel faces (m)", bounds=NON_NEGATIVE
+    ),
+    "thickness_max_m": Param(0.45, "thickest wall paired from two antiparallel faces (m)", bounds=POSITIVE),
+    "parallel_tol_deg": Param(
+        5.0,
+        "faces or walls this close in direction count as parallel (deg)",
+        bounds=Range(0, 90, lo_open=True),
+    ),
+    "default_thickness_m": Param(
+        0.15, "thickness of walls seen from one side only (flagged unobserved)", bounds=POSITIVE
+    ),
     # openings (item 6)
-    "opening_cell_m": Param(0.05, "cell of the per-wall opening grid (m)"),
-    "opening_margin_m": Param(0.15, "depth this far behind a wall plane counts as seen through it (m)"),
+    "opening_cell_m": Param(0.05, "cell of the per-wall opening grid (m)", bounds=POSITIVE),
+    "opening_margin_m": Param(
+        0.15, "depth this far behind a wall plane counts as seen through it (m)", bounds=NON_NEGATIVE
+    ),
     "opening_max_incidence_deg": Param(
-        70.0, "invalid depth counts as a hole only at smaller incidence (deg)"
+        70.0, "invalid depth counts as a hole only at smaller incidence (deg)", bounds=Range(0, 90)
     ),
-    "opening_hole_ratio": Param(0.6, "share of see-through votes that makes a cell a hole"),
-    "opening_min_votes": Param(3, "fewest votes of a cell to decide it"),
+    "opening_hole_ratio": Param(0.6, "share of see-through votes that makes a cell a hole", bounds=SHARE),
+    "opening_min_votes": Param(3, "fewest votes of a cell to decide it", bounds=AT_LEAST_ONE),
     "opening_reach_m": Param(
-        1.2, "votes are cast this far beyond a face's seen ends (a door splits a face in two; m)"
+        1.2,
+        "votes are cast this far beyond a face's seen ends (a door splits a face in two; m)",
+        bounds=NON_NEGATIVE,
     ),
-    "opening_min_width_m": Param(0.4, "narrowest opening (m)"),
-    "opening_min_height_m": Param(0.4, "lowest opening (m)"),
-    "door_floor_tol_m": Param(0.3, "an opening starting this close to the floor is a door (extended to it)"),
+    "opening_min_width_m": Param(0.4, "narrowest opening (m)", bounds=NON_NEGATIVE),
+    "opening_min_height_m": Param(0.4, "lowest opening (m)", bounds=NON_NEGATIVE),
+    "door_floor_tol_m": Param(
+        0.3, "an opening starting this close to the floor is a door (extended to it)", bounds=NON_NEGATIVE
+    ),
     "level_band_m": Param(
         0.1,
         "depth seen this close to the floor or ceiling height casts no surface vote (it is the floor"
         " behind a doorway as often as the wall)",
+        bounds=POSITIVE,
     ),
     # refinement (item 7)
-    "merge_offset_m": Param(0.08, "parallel centrelines closer than this are one wall (m)"),
-    "bridge_gap_m": Param(1.3, "collinear centrelines with a gap up to this wide are one wall (doorways; m)"),
-    "snap_m": Param(0.5, "an endpoint moves to a wall–wall intersection at most this far back (m)"),
-    "extend_m": Param(1.5, "an endpoint extends to a wall–wall intersection at most this far (m)"),
-    "min_wall_length_m": Param(0.25, "shorter wall pieces are dropped (m)"),
-    "min_room_area_m2": Param(1.5, "smaller polygons of the wall graph are not rooms (m²)"),
+    "merge_offset_m": Param(
+        0.08, "parallel centrelines closer than this are one wall (m)", bounds=NON_NEGATIVE
+    ),
+    "bridge_gap_m": Param(
+        1.3,
+        "collinear centrelines with a gap up to this wide are one wall (doorways; m)",
+        bounds=NON_NEGATIVE,
+    ),
+    "snap_m": Param(
+        0.5, "an endpoint moves to a wall–wall intersection at most this far back (m)", bounds=NON_NEGATIVE
+    ),
+    "extend_m": Param(
+        1.5, "an endpoint extends to a wall–wall intersection at most this far (m)", bounds=NON_NEGATIVE
+    ),
+    "min_wall_length_m": Param(0.25, "shorter wall pieces are dropped (m)", bounds=NON_NEGATIVE),
+    "min_room_area_m2": Param(
+        1.5, "smaller polygons of the wall graph are not rooms (m²)", bounds=NON_NEGATIVE
+    ),
     "room_bridge_m": Param(
         3.0,
         "the room graph (not the walls) closes a free wall end to a collinear wall within this gap, and to "
         "another wall's end within `snap_m` (m)",
+        bounds=NON_NEGATIVE,
     ),
     **READ_CONFIG,
 }

@@ -45,6 +45,7 @@ class Range:
 POSITIVE = Range(0, lo_open=True)  # sizes, distances, temperatures
 NON_NEGATIVE = Range(0)  # depths, margins, 0-means-auto counts
 SHARE = Range(0, 1)  # shares, probabilities, IoUs
+NONZERO_SHARE = Range(0, 1, lo_open=True)  # a share or IoU threshold that 0 would make meaningless
 AT_LEAST_ONE = Range(1)  # counts of things that must exist
 
 

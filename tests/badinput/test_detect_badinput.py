@@ -66,7 +66,7 @@ def test_unknown_config_key(scan: Path, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("key", "value", "problem"),
-    [("batch", "0", "batch must be at least 1"), ("nms_iou", "1.5", "nms_iou must be in (0, 1]")],
+    [("batch", "0", "batch must be >= 1 (got 0)"), ("nms_iou", "1.5", "nms_iou must be in (0, 1] (got 1.5)")],
 )
 def test_out_of_range_config_value(scan: Path, tmp_path: Path, key: str, value: str, problem: str) -> None:
     check(scan, (tmp_path / "m.onnx", "yolox", "--set", f"{key}={value}"), "--set", problem)

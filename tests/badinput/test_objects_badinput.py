@@ -68,7 +68,7 @@ CASES = [
     ),
     Case("unreadable detections", lambda s: garbage(s / DETECTIONS_PARQUET), "unreadable detections"),
     Case("unknown frame", lambda s: _edit(s, frame=99), "frame 99 is not in frames.parquet"),
-    Case("nan box", lambda s: _edit(s, box=np.nan), "row 2: probs, score and box must be finite"),
+    Case("nan box", lambda s: _edit(s, box=np.nan), "row 2 (frame 2): box has NaN or infinite values"),
     Case("missing mask", lambda s: remove(s / mask_name(2, 0)), "missing mask file"),
     Case("corrupt mask", lambda s: garbage(s / mask_name(2, 0)), "unreadable mask image"),
     Case(

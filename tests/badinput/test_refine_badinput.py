@@ -71,9 +71,17 @@ CASES = [
     Case("no detections", lambda s: remove(s / DETECTIONS_PARQUET), "missing: the scan has no detections"),
     Case("unreadable detections", lambda s: garbage(s / DETECTIONS_PARQUET), "unreadable detections"),
     Case("unknown frame", lambda s: _edit(s, frame=99), "frame 99 is not in frames.parquet"),
-    Case("nan box", lambda s: _edit(s, box=np.nan), "row 2: box must be finite"),
-    Case("inverted box", lambda s: _edit(s, box=[30, 10, 20, 30]), "row 2: box must be finite with x0 ≤ x1"),
-    Case("negative probs", lambda s: _edit(s, probs=[-0.1, 0.6, 0.5]), "row 2: probs must be finite"),
+    Case("nan box", lambda s: _edit(s, box=np.nan), "row 2 (frame 2): box has NaN or infinite values"),
+    Case(
+        "inverted box",
+        lambda s: _edit(s, box=[30, 10, 20, 30]),
+        "row 2 (frame 2): box is inverted (x1 < x0 or y1 < y0): [30.0, 10.0, 20.0, 30.0]",
+    ),
+    Case(
+        "negative probs",
+        lambda s: _edit(s, probs=[-0.1, 0.6, 0.5]),
+        "row 2 (frame 2): probs must be finite and in [0, 1]",
+    ),
     Case("missing mask", lambda s: remove(_mask(s)), "missing mask file"),
     Case("corrupt mask", lambda s: garbage(_mask(s)), "unreadable mask image"),
     Case(

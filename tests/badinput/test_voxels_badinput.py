@@ -32,7 +32,7 @@ def scan(tmp_path: Path) -> Path:
             "no usable answer",
         ),
         (("--disambiguate", "http://127.0.0.1:9/v1"), "--vlm-model", "a model name is needed"),
-        (("--set", "voxel_size_m=0.5"), "voxel_size_m", "must be within [0.02, 0.1] m"),
+        (("--set", "voxel_size_m=0.5"), "--set", "voxel_size_m must be in [0.02, 0.1] (got 0.5)"),
         (("--set", 'instance_evidence="soft"'), "--set", "instance_evidence"),
     ],
 )

@@ -19,7 +19,6 @@ from pipelines.io.scan_reader import Scan
 from pipelines.objects.floor import FloorEstimate, sampled
 from pipelines.objects.inputs import FrameDetections, FrameView
 from pipelines.objects.model import MapObject
-from pipelines.objects.voxels.config import VOXEL_SIZE_RANGE_M
 from pipelines.objects.voxels.disambiguate import Crop, make_disambiguator
 from pipelines.objects.voxels.evidence import category_opinion
 from pipelines.objects.voxels.grid import NONE, VoxelGrid
@@ -44,9 +43,6 @@ class VoxelMapper:
     """Map state of one session (the Mapper protocol of pipelines/objects/backends.py)."""
 
     def __init__(self, config: dict, session: int, previous: list[MapObject], scan: Scan) -> None:
-        lo, hi = VOXEL_SIZE_RANGE_M
-        if not lo <= config["voxel_size_m"] <= hi:
-            raise ConfigError("voxel_size_m", f"must be within [{lo}, {hi}] m, got {config['voxel_size_m']}")
         if previous:
             raise ConfigError("--map", "the voxels backend builds one session's map (no --map update yet)")
         self.config, self.session, self.scan = config, session, scan
