@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.depth_normals import organized_normals
 from pipelines.errors import BadInputError
+from pipelines.io.scan_format import check_stored_paths
 
 WALL_LABEL = "wall"
 
@@ -45,6 +46,7 @@ class WallMasks:
         except (OSError, pa.ArrowException, KeyError) as exc:
             raise BadInputError(table_path, f"unreadable detections ({str(exc).splitlines()[0]})") from None
         frames = table.column("frame").to_numpy(zero_copy_only=False)
+        check_stored_paths(table_path, table, ["mask"])
         labels = np.asarray(table.column("label").to_pylist(), dtype=object)
         kinds = np.asarray(table.column("kind").to_pylist(), dtype=object)
         masks = table.column("mask").to_pylist()

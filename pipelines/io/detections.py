@@ -26,9 +26,8 @@ from pipelines.io.scan_format import (
     DETECTIONS_COLUMN_TYPES,
     DETECTIONS_SCHEMA,
     FRAMES_PARQUET,
+    check_stored_paths,
     column_type_problem,
-    first_outside_path,
-    outside_path_problem,
 )
 
 THING, STUFF = "thing", "stuff"
@@ -150,12 +149,7 @@ def read_detections(path: Path, n_labels: int | None = None) -> Detections:
     def objects(name: str) -> np.ndarray:
         return np.asarray(table.column(name).to_pylist(), dtype=object).reshape(n)
 
-    row = first_outside_path(table.column("mask"))
-    if row is not None:
-        where = f"row {row} (frame {table.column('frame')[row].as_py()})"
-        raise BadInputError(
-            path, f"{where}: {outside_path_problem('mask', table.column('mask')[row].as_py())}"
-        )
+    check_stored_paths(path, table, ["mask"])
     extra = {c: ints(c) if c in table.column_names else None for c in REFINE_COLUMNS}
     dets = Detections(
         frame=ints("frame"),

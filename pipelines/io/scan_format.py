@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,7 +94,7 @@ _ABSOLUTE = r"^([/\\]|[A-Za-z]:)"
 _PARENT = r"(^|[/\\])\.\.([/\\]|$)"
 
 
-def first_outside_path(paths: pa.ChunkedArray | pa.Array) -> int | None:
+def _first_outside(paths: pa.ChunkedArray) -> int | None:
     """The first row whose stored path is absolute or climbs out with `..` (nulls are fine), or None."""
     if len(paths) == 0 or pa.types.is_null(paths.type):
         return None
@@ -103,9 +103,18 @@ def first_outside_path(paths: pa.ChunkedArray | pa.Array) -> int | None:
     return int(hits[0].as_py()) if len(hits) else None
 
 
-def outside_path_problem(column: str, path: str) -> str:
-    """The problem message of a stored path first_outside_path found."""
-    return f"{column} path {path!r} leaves the scan folder (stored paths are relative, without '..')"
+def check_stored_paths(path: Path, table: pa.Table, columns: Sequence[str]) -> None:
+    """BadInputError naming the table `path`, the row and its frame, at the first path stored in
+    `columns` that leaves the table's folder (vectorized: one regex pass per column)."""
+    for column in columns:
+        row = _first_outside(table.column(column))
+        if row is not None:
+            stored, frame = table.column(column)[row].as_py(), table.column("frame")[row].as_py()
+            raise BadInputError(
+                path,
+                f"row {row} (frame {frame}): {column} path {stored!r} leaves the scan folder"
+                " (stored paths are relative, without '..')",
+            )
 
 
 _CAMERA_INTS = ("width", "height")

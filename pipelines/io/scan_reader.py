@@ -34,9 +34,8 @@ from pipelines.io.scan_format import (
     POSE_RIGID_TOL,
     SCAN_JSON,
     ScanMeta,
+    check_stored_paths,
     column_type_problem,
-    first_outside_path,
-    outside_path_problem,
 )
 
 log = logging.getLogger(__name__)
@@ -116,13 +115,7 @@ class Scan:
             raise BadInputError(path, f"duplicate timestamps (e.g. {dup:.6f})")
         if np.any(np.diff(timestamps) < 0):
             raise BadInputError(path, "timestamps must increase with the row order")
-        for col in _PATH_COLUMNS:
-            row = first_outside_path(table.column(col))
-            if row is not None:
-                stored = table.column(col)[row].as_py()
-                raise BadInputError(
-                    path, f"row {row} (frame {frame_ids[row]}): {outside_path_problem(col, stored)}"
-                )
+        check_stored_paths(path, table, _PATH_COLUMNS)
         poses = _fixed_lists(table.column("T_world_cam"), 16, path, "T_world_cam").reshape(-1, 4, 4)
         covs: list[np.ndarray | None] = [None] * len(frame_ids)
         if "pose_cov" in table.column_names:
