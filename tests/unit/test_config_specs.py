@@ -1,5 +1,5 @@
 """The stages' configuration specs: every frame-reading stage has max_skipped_share, every default and
-preset lies in its key's range, and every number key of a stage has a range."""
+preset lies in its key's range, and every number key of a stage has a range (docs/configuration.md)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from pipelines.io.scan_reader import READ_CONFIG
 from pipelines.localize import config as localize_config
 from pipelines.objects import config as objects_config
 from pipelines.objects.voxels import config as voxels_config
+from pipelines.places import config as places_config
 from pipelines.poses import config as poses_config
 
 # every stage that reads a scan's frames (Scan.iter_frames), with its presets
@@ -28,6 +29,7 @@ FRAME_STAGES: dict[str, tuple[ConfigSpec, Mapping[str, Mapping[str, Any]]]] = {
     "localize build-map": (localize_config.BUILD_CONFIG, localize_config.BUILD_PRESETS),
     "localize query": (localize_config.QUERY_CONFIG, localize_config.QUERY_PRESETS),
 }
+STAGES = {**FRAME_STAGES, "places": (places_config.SIM_CONFIG, places_config.PRESETS)}
 
 
 def _is_number(value: Any) -> bool:
@@ -40,9 +42,9 @@ def test_frame_reading_stages_share_the_read_keys(stage: str) -> None:
     assert {k: spec[k] for k in READ_CONFIG} == READ_CONFIG
 
 
-@pytest.mark.parametrize("stage", FRAME_STAGES)
+@pytest.mark.parametrize("stage", STAGES)
 def test_defaults_and_presets_lie_in_the_ranges(stage: str) -> None:
-    spec, presets = FRAME_STAGES[stage]
+    spec, presets = STAGES[stage]
     for key, param in spec.items():
         if param.bounds is not None:
             values = param.default if isinstance(param.default, list) else [param.default]
@@ -51,10 +53,10 @@ def test_defaults_and_presets_lie_in_the_ranges(stage: str) -> None:
         resolve_config(spec, presets, name)  # raises when a preset leaves a range
 
 
-@pytest.mark.parametrize("stage", FRAME_STAGES)
+@pytest.mark.parametrize("stage", STAGES)
 def test_every_number_key_has_a_range(stage: str) -> None:
     """A new numeric key states what makes sense for it; the reviewer sees it in the spec."""
-    spec, _ = FRAME_STAGES[stage]
+    spec, _ = STAGES[stage]
     unbounded = [
         k
         for k, p in spec.items()
