@@ -234,8 +234,8 @@ class Scan:
         share = None if strict else max_skipped_share  # strict: the first broken frame is the error
         if share is not None and too_many_skipped(len(missing), len(order), share):
             i = next(iter(missing))
-            first = BrokenFrameError(missing[i], "missing", int(self.frame_ids[i]))
-            problem = skipped_share_problem(len(missing), len(order), share, first, partial=False)
+            first_missing = BrokenFrameError(missing[i], "missing", int(self.frame_ids[i]))
+            problem = skipped_share_problem(len(missing), len(order), share, first_missing, partial=False)
             raise BadInputError(self.root / FRAMES_PARQUET, problem)
         skipped, first = 0, None
         keep_frame_memory()

@@ -143,23 +143,30 @@ def _broken_frame_problems(scan: Scan, broken: list[BrokenFrameError]) -> list[t
 
 def _check_detections(scan: Scan, report: ValidationReport) -> None:
     """Read detections.parquet as the stages do (read_scan_detections: columns, types, every row's
-    values and mask path), then check that every mask file is there."""
+    values and mask path), then check that every mask file is there: one missing mask is named
+    itself, more are counted in one line (a lost masks/ folder is one problem, not thousands)."""
     path = scan.detections_path
     report.summary["detections"] = 0
     if not path.is_file():
         return
     try:
-        dets = read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, "")
+        dets = read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, "no detections")
     except BadInputError as exc:
         report.problems.append((exc.path or str(path), exc.problem))
         return
     report.summary["detections"] = len(dets)
-    for row in np.flatnonzero(dets.mask != NO_MASK):
-        mask = scan.root / dets.mask[row]
-        if not mask.is_file():
-            report.problems.append(
-                (str(mask), f"missing mask file ({path.name} row {row}, frame {dets.frame[row]})")
-            )
+    with_mask = np.flatnonzero(dets.mask != NO_MASK)
+    missing = [r for r in with_mask if not (scan.root / dets.mask[r]).is_file()]
+    if not missing:
+        return
+    row = missing[0]
+    where = f"row {row}, frame {dets.frame[row]}"
+    if len(missing) == 1:
+        report.problems.append((str(scan.root / dets.mask[row]), f"missing mask file ({path.name} {where})"))
+    else:
+        first = scan.root / dets.mask[row]
+        problem = f"{len(missing)} of {len(with_mask)} mask files are missing; first: {where}: {first}"
+        report.problems.append((str(path), problem))
 
 
 def _check_gt(scan: Scan, report: ValidationReport) -> None:

@@ -69,16 +69,18 @@ def _detections(scan: Path, at: int | None = None, drop: str | None = None, **co
     return path
 
 
-def _missing_mask(scan: Path) -> Path:
-    """Detections with masks (frames 0–2), row 1's mask file absent; the file at fault is that mask."""
+def _missing_masks(scan: Path, rows: tuple[int, ...]) -> Path:
+    """Detections with masks (frames 0–2) whose mask files at `rows` are absent; the file at fault is
+    that mask when one is missing, detections.parquet when several are."""
     (scan / "masks").mkdir()
     names = [f"masks/{f:06d}_000.png" for f in range(3)]
-    for name in (names[0], names[2]):
-        write_image(scan / name, np.full((H, W), 255, np.uint8))
+    for i, name in enumerate(names):
+        if i not in rows:
+            write_image(scan / name, np.full((H, W), 255, np.uint8))
     path = _detections(scan)
     table = pq.read_table(path)
     pq.write_table(table.set_column(table.schema.get_field_index("mask"), "mask", pa.array(names)), path)
-    return scan / names[1]
+    return scan / names[rows[0]] if len(rows) == 1 else path
 
 
 def _dangling_rgb(scan: Path) -> Path:
@@ -293,7 +295,16 @@ CASES = [
         lambda s: _detections(s, at=1, mask="masks/../../x.png"),
         "row 1 (frame 1): mask path 'masks/../../x.png' leaves the scan folder",
     ),
-    Case("mask_missing", _missing_mask, "missing mask file (detections.parquet row 1, frame 1)"),
+    Case(
+        "mask_missing",
+        lambda s: _missing_masks(s, (1,)),
+        "missing mask file (detections.parquet row 1, frame 1)",
+    ),
+    Case(
+        "masks_missing",
+        lambda s: _missing_masks(s, (1, 2)),
+        "2 of 3 mask files are missing; first: row 1, frame 1: ",
+    ),
     Case("gt_unreadable", lambda s: write_text(s / GT_DIR / "floorplan.json", "{walls: ["), "unreadable"),
 ]
 
