@@ -121,16 +121,16 @@ _CAMERA_INTS = ("width", "height")
 _CAMERA_FLOATS = ("fx", "fy", "cx", "cy", "depth_scale")
 
 
-def _camera_from_json(cam: dict[str, Any]) -> PinholeCamera | str:
-    """The camera of scan.json's `camera` object, or why it is not one: every value a JSON number (a
-    string such as "525" is wrong: it would be silently converted by one reader and not another)."""
+def _camera_from_json(cam: dict[str, Any], path: Path) -> PinholeCamera:
+    """The camera of scan.json's `camera` object; BadInputError unless every value is a JSON number (a
+    string such as "525" would be converted by one reader and refused by another) and the size integral."""
     for k in (*_CAMERA_INTS, *_CAMERA_FLOATS):
         v = cam[k]
         if isinstance(v, bool) or not isinstance(v, int | float):
-            return f"camera {k} must be a number, got {v!r} ({type(v).__name__})"
+            raise BadInputError(path, f"camera {k} must be a number, got {v!r} ({type(v).__name__})")
     for k in _CAMERA_INTS:
         if not float(cam[k]).is_integer():
-            return f"camera {k} must be an integer, got {cam[k]!r}"
+            raise BadInputError(path, f"camera {k} must be an integer, got {cam[k]!r}")
     return PinholeCamera(*(int(cam[k]) for k in _CAMERA_INTS), *(float(cam[k]) for k in _CAMERA_FLOATS))
 
 
@@ -187,8 +187,8 @@ class ScanMeta:
         keys = (*_CAMERA_INTS, *_CAMERA_FLOATS)
         if not isinstance(cam, dict) or any(k not in cam for k in keys):
             raise BadInputError(path, f"camera must have the keys {', '.join(keys)}")
-        camera = _camera_from_json(cam)
-        problem = camera if isinstance(camera, str) else camera_problem(camera)
+        camera = _camera_from_json(cam, path)
+        problem = camera_problem(camera)
         if problem is not None:
             raise BadInputError(path, problem)
         labels = data.get("labels", [])
