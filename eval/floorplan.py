@@ -24,6 +24,7 @@ from scipy.optimize import linear_sum_assignment
 from shapely.geometry import Polygon
 
 from pipelines.errors import BadInputError
+from pipelines.io.config import Param, resolve_config
 
 MAX_ANGLE_DEG = 5.0
 MAX_DIST_M = 0.2
@@ -33,6 +34,16 @@ CORNER_DIST_M = 0.2
 CORNER_ANGLE_DEG = 5.0
 NEES_DOF = 2
 GT_FLOORPLAN = "gt/floorplan.json"
+# The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
+CONFIG: dict[str, Param] = {
+    "max_angle_deg": Param(
+        MAX_ANGLE_DEG, "quads (walls, doors, windows) are eligible when parallel within this (deg)"
+    ),
+    "max_dist_m": Param(MAX_DIST_M, "and the predicted midpoint lies within this of the true line (m)"),
+    "room_iou": Param(ROOM_IOU, "rooms match above this polygon IoU"),
+    "corner_dist_m": Param(CORNER_DIST_M, "corners of matched rooms are correct within this distance (m)"),
+    "corner_angle_deg": Param(CORNER_ANGLE_DEG, "correct corners' angles are correct within this (deg)"),
+}
 # The report keys a summary table shows (the CLI's table, the benchmark's accuracy rows).
 HEADLINE_KEYS = (
     "walls.f1_25",
@@ -163,14 +174,16 @@ def quad_iou(p: Quad, g: Quad) -> float:
     return float(inter / union) if union > 0 else 0.0
 
 
-def match_quads(pred: list[Quad], gt: list[Quad]) -> list[tuple[int, int, float]]:
+def match_quads(
+    pred: list[Quad], gt: list[Quad], max_angle_deg: float = MAX_ANGLE_DEG, max_dist_m: float = MAX_DIST_M
+) -> list[tuple[int, int, float]]:
     """One-to-one (pred, gt, IoU) matches of eligible pairs, maximizing the total IoU."""
     if not pred or not gt:
         return []
     iou = np.zeros((len(pred), len(gt)))
     for i, p in enumerate(pred):
         for j, g in enumerate(gt):
-            if quad_eligible(p, g):
+            if quad_eligible(p, g, max_angle_deg, max_dist_m):
                 iou[i, j] = quad_iou(p, g)
     rows, cols = linear_sum_assignment(-iou)
     return [(int(i), int(j), float(iou[i, j])) for i, j in zip(rows, cols, strict=True) if iou[i, j] > 0]
@@ -183,9 +196,11 @@ def prf(tp: int, n_pred: int, n_gt: int) -> dict[str, float]:
     return {"precision": p, "recall": r, "f1": 2 * p * r / (p + r) if p + r > 0 else 0.0}
 
 
-def quad_metrics(pred: list[Quad], gt: list[Quad]) -> tuple[dict, list[tuple[int, int, float]]]:
+def quad_metrics(
+    pred: list[Quad], gt: list[Quad], max_angle_deg: float = MAX_ANGLE_DEG, max_dist_m: float = MAX_DIST_M
+) -> tuple[dict, list[tuple[int, int, float]]]:
     """n_pred, n_gt, IoU of matches, precision/recall/F1 at each IoU threshold."""
-    matches = match_quads(pred, gt)
+    matches = match_quads(pred, gt, max_angle_deg, max_dist_m)
     out: dict = {
         "n_pred": len(pred),
         "n_gt": len(gt),
@@ -207,7 +222,13 @@ def _interior_angles(poly: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def room_metrics(pred: list[np.ndarray], gt: list[np.ndarray]) -> dict:
+def room_metrics(
+    pred: list[np.ndarray],
+    gt: list[np.ndarray],
+    room_iou: float = ROOM_IOU,
+    corner_dist_m: float = CORNER_DIST_M,
+    corner_angle_deg: float = CORNER_ANGLE_DEG,
+) -> dict:
     """Room, corner and angle precision/recall/F1 (module docstring)."""
     P = [Polygon(p).buffer(0) for p in pred]
     G = [Polygon(g).buffer(0) for g in gt]
@@ -219,15 +240,15 @@ def room_metrics(pred: list[np.ndarray], gt: list[np.ndarray]) -> dict:
     matches = []
     if len(P) and len(G):
         rows, cols = linear_sum_assignment(-iou)
-        matches = [(i, j) for i, j in zip(rows, cols, strict=True) if iou[i, j] > ROOM_IOU]
+        matches = [(i, j) for i, j in zip(rows, cols, strict=True) if iou[i, j] > room_iou]
     corner_tp = angle_tp = 0
     for i, j in matches:
         d = np.linalg.norm(pred[i][:, None, :] - gt[j][None, :, :], axis=2)
         r, c = linear_sum_assignment(d)
-        ok = d[r, c] <= CORNER_DIST_M
+        ok = d[r, c] <= corner_dist_m
         corner_tp += int(ok.sum())
         ang = np.abs(_interior_angles(pred[i])[r] - _interior_angles(gt[j])[c])
-        angle_tp += int((ok & (ang <= CORNER_ANGLE_DEG)).sum())
+        angle_tp += int((ok & (ang <= corner_angle_deg)).sum())
     n_pc, n_gc = sum(len(p) for p in pred), sum(len(g) for g in gt)
     rooms = {
         "n_pred": len(P),
@@ -285,15 +306,20 @@ def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, 
     }
 
 
-def evaluate(pred: Plan, gt: Plan) -> dict:
-    """The whole report (keys documented in docs/floorplan.md)."""
-    walls, matches = quad_metrics(pred.walls, gt.walls)
+def evaluate(pred: Plan, gt: Plan, config: dict | None = None) -> dict:
+    """The whole report (keys documented in docs/floorplan.md); `config`: the keys of CONFIG (default:
+    their defaults)."""
+    c = config or resolve_config(CONFIG)
+    quads = {"max_angle_deg": c["max_angle_deg"], "max_dist_m": c["max_dist_m"]}
+    walls, matches = quad_metrics(pred.walls, gt.walls, **quads)
     report: dict = {"walls": walls}
     for kind in ("door", "window"):
         report[f"{kind}s"] = quad_metrics(
-            [o for o in pred.openings if o.kind == kind], [o for o in gt.openings if o.kind == kind]
+            [o for o in pred.openings if o.kind == kind], [o for o in gt.openings if o.kind == kind], **quads
         )[0]
-    report.update(room_metrics(pred.rooms, gt.rooms))
+    report.update(
+        room_metrics(pred.rooms, gt.rooms, c["room_iou"], c["corner_dist_m"], c["corner_angle_deg"])
+    )
     report.update(wall_errors(pred.walls, gt.walls, [m for m in matches if m[2] >= IOU_THRESHOLDS[0]]))
     return report
 

@@ -7,17 +7,26 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 from rich.live import Live
 from rich.table import Table
 
-from pipelines.runner.batch import PARTIAL_FAILURE_EXIT, run_batch
-from pipelines.runner.batch_file import Batch, load_batch
-from pipelines.runner.executors import EXECUTORS
-from pipelines.runner.run import ScanRun
-from semmap_cli.options import strict_option
+from semmap_cli.options import LazyChoice, force_option, strict_option
 from semmap_cli.ui import Ui, command
+
+if TYPE_CHECKING:
+    from pipelines.runner.batch_file import Batch
+    from pipelines.runner.run import ScanRun
+
+PARTIAL_FAILURE_EXIT = 3  # some scans failed; the others finished and are in the history
+
+
+def _executors() -> tuple[str, ...]:
+    from pipelines.runner.executors import EXECUTORS  # the runner imports every stage
+
+    return EXECUTORS
 
 
 class ScanBoard:
@@ -103,14 +112,14 @@ Docs: docs/batch.md (formats, history schema, a crontab line).
 
 \b
 Example:
-  semmap batch example_data/batch_synth.toml --workers 2
-  semmap batch nightly.toml --executor dask --scheduler tcp://10.0.0.5:8786
-  semmap report out/nightly/history.parquet out/nightly/report --fail-on-regression 0.02
+  semmap batch example_data/batch_home.toml --workers 2
+  semmap batch example_data/batch_home.toml --executor local --json
+  semmap report out/batch-home/history.parquet out/batch-home/report --fail-on-regression 0.02
 """,
 )
 @click.argument("batch_file", metavar="BATCH.toml", type=click.Path(path_type=Path))
 @click.option(
-    "--executor", type=click.Choice(EXECUTORS), default="dask", show_default=True, help="Where scans run."
+    "--executor", type=LazyChoice(_executors), default="dask", show_default=True, help="Where scans run."
 )
 @click.option(
     "--scheduler",
@@ -124,7 +133,7 @@ Example:
     default=None,
     help="LocalCluster worker processes (default: one per core).",
 )
-@click.option("--force", is_flag=True, help="Redo every stage of every scan even when up to date.")
+@force_option("every stage's output of every scan")
 @strict_option
 @command
 def batch(
@@ -136,6 +145,9 @@ def batch(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.runner.batch import run_batch
+    from pipelines.runner.batch_file import load_batch
+
     plan = load_batch(batch_file)
     if not ui.verbose:  # importing distributed sets its loggers to INFO (its cluster's life); -v keeps them
         import distributed  # noqa: F401

@@ -1,4 +1,4 @@
-"""`semmap detect SCAN --model PATH.onnx --arch ARCH`."""
+"""`semmap detect SCAN [OUT] --model PATH.onnx --arch ARCH`."""
 
 from __future__ import annotations
 
@@ -7,38 +7,49 @@ from pathlib import Path
 import click
 
 from pipelines.detections.detect_config import CONFIG, PRESETS
-from pipelines.detections.detect_stage import run
-from pipelines.detections.runners import architectures
-from pipelines.io.config import describe, resolve_config
-from pipelines.io.scan_reader import Scan
-from semmap_cli.options import config_options, strict_option
+from pipelines.io.config import resolve_config
+from semmap_cli.options import (
+    LazyChoice,
+    config_options,
+    force_option,
+    preset_option,
+    presets_and_keys,
+    strict_option,
+)
 from semmap_cli.ui import Ui, command
+
+
+def _architectures() -> list[str]:
+    from pipelines.detections.runners import architectures  # imports every runner (onnxruntime)
+
+    return list(architectures())
 
 
 @click.command(
     "detect",
     help=f"""Detect objects in every frame of SCAN with an ONNX box detector, and make
-instance masks from the depth; writes SCAN/detections.parquet and SCAN/masks/.
+instance masks from the depth; writes detections.parquet and masks/ into SCAN, or into OUT when given.
 
-Thing rows of an earlier detections.parquet are replaced; its stuff rows (wall, floor, ceiling
-masks) are kept. The model's classes map onto scan.json's labels by name (the model's labels
-become the scan's when it has none); the detector and its time per frame are recorded in
-scan.json. Nothing changes in SCAN unless the whole run succeeds.
+OUT is a new scan folder: the new detections.parquet, masks/ and scan.json, and a link to every other
+entry of SCAN (frames, images, gt/), so every stage reads it as it reads SCAN; --force replaces an
+existing OUT. Thing rows of an earlier detections.parquet are replaced; its stuff rows (wall, floor,
+ceiling masks) are kept. The model's classes map onto scan.json's labels by name (the model's labels
+become the scan's when it has none); the detector and its time per frame are recorded in scan.json.
+Nothing changes unless the whole run succeeds. Models and architectures: docs/detect.md.
 
-\b
-Architectures (--arch): {", ".join(architectures())}. Models: docs/detect.md.
-Presets: {", ".join(PRESETS)}. Keys (--set key=value; see docs/detect.md):
-{describe(CONFIG)}
+{presets_and_keys(PRESETS, CONFIG, "docs/detect.md")}
 
 \b
 Example:
-  semmap detect out/kitchen --model yolox_nano.onnx --arch yolox
-  semmap detect out/kitchen --model nanodet_m_416.onnx --arch nanodet --score-min 0.35 --batch 4
+  semmap detect example_data/home3 out/home3-yolox --arch yolox \\
+      --model ../shared/data/models/yolox_nano/yolox_nano.onnx
+  semmap eval detections out/home3-yolox example_data/home3
 """,
 )
 @click.argument("scan", type=click.Path(path_type=Path))
+@click.argument("out", type=click.Path(path_type=Path), required=False)
 @click.option("--model", type=click.Path(path_type=Path), required=True, help="The detector's ONNX file.")
-@click.option("--arch", required=True, help=f"Its architecture: {', '.join(architectures())}.")
+@click.option("--arch", type=LazyChoice(_architectures), required=True, help="Its architecture.")
 @click.option(
     "--labels",
     "labels_file",
@@ -48,14 +59,14 @@ Example:
 @click.option("--batch", type=click.IntRange(min=1), help="Frames per model run (key `batch`).")
 @click.option("--score-min", type=click.FloatRange(0, 1), help="Lowest score kept (key `score_min`).")
 @click.option("--device", type=click.Choice(["cpu"]), help="Execution provider (key `device`).")
-@click.option(
-    "--preset", type=click.Choice(sorted(PRESETS)), default=None, help="Named configuration preset."
-)
+@preset_option(PRESETS)
 @config_options
+@force_option("OUT")
 @strict_option
 @command
 def detect(
     scan: Path,
+    out: Path | None,
     model: Path,
     arch: str,
     labels_file: Path | None,
@@ -65,14 +76,21 @@ def detect(
     preset: str | None,
     config_file: Path | None,
     overrides: tuple[str, ...],
+    force: bool,
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.detections.detect_stage import run  # onnxruntime loads only when detect runs
+    from pipelines.io.scan_reader import Scan
+
     flags = {"batch": batch, "score_min": score_min, "device": f'"{device}"' if device else None}
     sets = [*overrides, *(f"{k}={v}" for k, v in flags.items() if v is not None)]
     config = resolve_config(CONFIG, PRESETS, preset, config_file, sets)
     opened = Scan.open(scan)
-    result = run(opened, model, arch, config, ui.progress(), labels=labels_file, strict=strict)
+    progress = ui.progress()
+    result = run(
+        opened, model, arch, config, progress, labels=labels_file, strict=strict, out_dir=out, force=force
+    )
     c, t = result.counts, result.timings_s
     ui.table(
         f"detections of {opened.meta.name} → {result.out_dir}",

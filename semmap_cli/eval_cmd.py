@@ -2,20 +2,44 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import click
 
-from eval import detections, objects
-from eval import localize as localize_eval
-from eval import places as places_eval
-from eval.floorplan import HEADLINE_KEYS, evaluate, load_ground_truth, load_prediction, plot_overlay
-from eval.report import flatten, write_report
-from pipelines.io.config import describe, resolve_config
-from pipelines.places import SIM_CONFIG
-from pipelines.places.simulate import simulate_policies
-from semmap_cli.options import config_options
+from pipelines.io.config import ConfigSpec, describe, resolve_config
+from semmap_cli.options import ReferenceCommand, config_options
 from semmap_cli.ui import Ui, command
+
+
+def _keys(spec: Callable[[], ConfigSpec]) -> dict[str, Any]:
+    """ReferenceCommand arguments: the configuration keys of `spec()` (imported when the help is shown)."""
+    return {"cls": ReferenceCommand, "reference": lambda: "\b\nConfiguration keys:\n" + describe(spec())}
+
+
+def _floorplan_config() -> ConfigSpec:
+    from eval.floorplan import CONFIG
+
+    return CONFIG
+
+
+def _detections_config() -> ConfigSpec:
+    from eval.detections import CONFIG
+
+    return CONFIG
+
+
+def _objects_config() -> ConfigSpec:
+    from eval.objects import CONFIG
+
+    return CONFIG
+
+
+def _places_config() -> ConfigSpec:
+    from pipelines.places import SIM_CONFIG
+
+    return SIM_CONFIG
 
 
 @click.group("eval")
@@ -30,24 +54,40 @@ def eval_group() -> None:
     """
 
 
-@eval_group.command("floorplan")
+@eval_group.command("floorplan", **_keys(_floorplan_config))
 @click.argument("pred", type=click.Path(path_type=Path))
 @click.argument("gt", type=click.Path(path_type=Path))
+@config_options
 @command
-def eval_floorplan(pred: Path, gt: Path, ui: Ui) -> None:
+def eval_floorplan(
+    pred: Path, gt: Path, config_file: Path | None, overrides: tuple[str, ...], ui: Ui
+) -> None:
     """Score a `semmap floorplan` output (PRED: OUT or OUT/floorplan) against GT/gt/floorplan.json.
 
     Walls, doors and windows: Hungarian matching of vertical quads (parallel within 5°, within 0.2 m),
     precision/recall/F1 at IoU 0.25 and 0.5; rooms: IoU > 0.5, corners within 0.2 m and angles within
     5°; thickness MAE, azimuth/offset errors and the wall NEES. Writes report.json, report.md and
-    overlay.png into PRED/eval/floorplan/. Keys: docs/floorplan.md.
+    overlay.png into PRED/eval/floorplan/. Metrics and report keys: docs/floorplan.md.
 
     \b
     Example:
+      semmap floorplan example_data/home3 out/home3
       semmap eval floorplan out/home3 example_data/home3 --json
+      semmap eval floorplan out/home3 example_data/home3 --set max_dist_m=0.3
     """
+    from eval.floorplan import (
+        CONFIG,
+        HEADLINE_KEYS,
+        evaluate,
+        load_ground_truth,
+        load_prediction,
+        plot_overlay,
+    )
+    from eval.report import write_report
+
+    config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
     prediction, truth = load_prediction(pred), load_ground_truth(gt)
-    report = evaluate(prediction, truth)
+    report = evaluate(prediction, truth, config)
     root = pred.parent if pred.name == "floorplan" else pred
     fig = plot_overlay(prediction, truth)
     report = write_report(
@@ -60,7 +100,7 @@ def eval_floorplan(pred: Path, gt: Path, ui: Ui) -> None:
     _show(ui, "floor plan", report, root / "eval" / "floorplan", HEADLINE_KEYS)
 
 
-@eval_group.command("detections", epilog="\b\nConfiguration keys:\n" + describe(detections.CONFIG))
+@eval_group.command("detections", **_keys(_detections_config))
 @click.argument("pred", type=click.Path(path_type=Path))
 @click.argument("gt", type=click.Path(path_type=Path))
 @config_options
@@ -82,13 +122,15 @@ def eval_detections(
       semmap eval detections example_data/home3 example_data/home3
       semmap eval detections out/home3 example_data/home3 --set score_min=0.5 --json
     """
+    from eval import detections
+
     config = resolve_config(detections.CONFIG, config_file=config_file, overrides=overrides)
     report = detections.write(detections.evaluate(pred, gt, config))
     counts = ("counts.tp", "counts.fp", "counts.fn", "counts.gt_ignored")
     _show(ui, "detection", report, detections.report_dir(report), (*detections.HEADLINE_KEYS, *counts))
 
 
-@eval_group.command("objects", epilog="\b\nConfiguration keys:\n" + describe(objects.CONFIG))
+@eval_group.command("objects", **_keys(_objects_config))
 @click.argument("pred", type=click.Path(path_type=Path))
 @click.argument("gt", type=click.Path(path_type=Path))
 @config_options
@@ -109,13 +151,15 @@ def eval_objects(pred: Path, gt: Path, config_file: Path | None, overrides: tupl
       semmap eval objects out/home3 example_data/home3
       semmap eval objects out2 scans/home/session2 --set min_visible_px=500 --json
     """
+    from eval import objects
+
     config = resolve_config(objects.CONFIG, config_file=config_file, overrides=overrides)
     report = objects.write(objects.run(pred, gt, config))
     counts = ("counts.map", "counts.gt", "counts.gt_ignored", "counts.duplicates")
     _show(ui, "object map", report, objects.report_dir(report), (*objects.HEADLINE_KEYS, *counts))
 
 
-@eval_group.command("places", epilog="\b\nConfiguration keys:\n" + describe(SIM_CONFIG))
+@eval_group.command("places", **_keys(_places_config))
 @click.argument("scan", type=click.Path(path_type=Path))
 @config_options
 @command
@@ -131,6 +175,11 @@ def eval_places(scan: Path, config_file: Path | None, overrides: tuple[str, ...]
       semmap eval places example_data/home3 --json
       semmap eval places scans/home-free-1 --set kb='"open-vocabulary"' --set seed=2
     """
+    from eval import places as places_eval
+    from eval.report import write_report
+    from pipelines.places import SIM_CONFIG
+    from pipelines.places.simulate import simulate_policies
+
     config = resolve_config(SIM_CONFIG, config_file=config_file, overrides=overrides)
     traces = simulate_policies(scan, config)
     where = scan / "eval" / "places"
@@ -156,18 +205,22 @@ def eval_localize(pred: Path, gt: Path, ui: Ui) -> None:
     Median translation and rotation errors, recall at (1 cm, 1°), (2 cm, 2°), (5 cm, 5°), (10 cm, 10°),
     (25 cm, 2°), (50 cm, 5°), (5 m, 10°) with not-localized queries as failures, localized rate, time per
     query (median, p90) and the matcher's share. Writes report.json, report.md and cumulative_errors.png
-    into OUT/eval/localize/. Keys: docs/localize.md.
+    into PRED/eval/localize/. The thresholds are fixed: they name the report keys (docs/localize.md).
 
     \b
     Example:
       semmap eval localize out/kq out/kitchen --json
     """
+    from eval import localize as localize_eval
+
     report, where = localize_eval.run(pred, gt)
     _show(ui, "localization", report, where, localize_eval.HEADLINE_KEYS)
 
 
 def _show(ui: Ui, what: str, report: dict, where: Path, keys: tuple[str, ...]) -> None:
     """The headline keys of a report as a table, and the whole report with --json."""
+    from eval.report import flatten
+
     flat = dict(flatten(report))
     ui.table(f"{what} evaluation → {where}", [(k, flat.get(k)) for k in keys])
     ui.print_json(report)

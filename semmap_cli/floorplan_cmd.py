@@ -6,24 +6,32 @@ from pathlib import Path
 
 import click
 
-from pipelines.floorplan import CONFIG, PRESETS, run
-from pipelines.io.config import describe, resolve_config
-from pipelines.io.scan_reader import Scan
-from semmap_cli.options import stage_options
+from pipelines.io.config import resolve_config
+from semmap_cli.options import ReferenceCommand, presets_and_keys, stage_options
 from semmap_cli.ui import Ui, command
+
+
+def _presets() -> dict:
+    from pipelines.floorplan.config import PRESETS
+
+    return PRESETS
+
+
+def _reference() -> str:
+    from pipelines.floorplan.config import CONFIG
+
+    return presets_and_keys(_presets(), CONFIG, "docs/floorplan.md")
 
 
 @click.command(
     "floorplan",
-    help=f"""Build a 3D floor plan with Sigma-FP: walls (with thickness and
+    cls=ReferenceCommand,
+    reference=_reference,
+    help="""Build a 3D floor plan with Sigma-FP: walls (with thickness and
 uncertainty), doors, windows and rooms, into OUT/floorplan/.
 
 Frames are streamed; robot-pose covariances (frames.parquet pose_cov) are propagated into every wall
 observation. Uses the `wall` masks of detections.parquet when present, else geometry only.
-
-\b
-Presets: {", ".join(PRESETS)}. Keys (--set key=value; see docs/floorplan.md):
-{describe(CONFIG)}
 
 \b
 Example:
@@ -31,7 +39,7 @@ Example:
   semmap eval floorplan out/home3 example_data/home3
 """,
 )
-@stage_options(PRESETS, "floorplan")
+@stage_options(_presets, "floorplan")
 @command
 def floorplan(
     scan: Path,
@@ -43,6 +51,9 @@ def floorplan(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.floorplan import CONFIG, PRESETS, run  # Sigma-FP loads only when it runs
+    from pipelines.io.scan_reader import Scan
+
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
     opened = Scan.open(scan)
     result = run(opened, out, config, ui.progress(), strict=strict, force=force)

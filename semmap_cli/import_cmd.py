@@ -5,19 +5,27 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
+from types import ModuleType
 
 import click
 
 from pipelines.errors import ConfigError
 from pipelines.io.config import resolve_config
-from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers.common import ImportOptions
-from pipelines.io.importers.common import import_scan as run_import
-from semmap_cli.options import config_options, strict_option
+from semmap_cli.options import LazyChoice, ReferenceCommand, config_options, force_option, strict_option
 from semmap_cli.ui import Ui, command
 
-_NAME_WIDTH = max(map(len, IMPORTERS))
-_FORMATS_HELP = "\n".join(f"  {name:<{_NAME_WIDTH}} {m.SUMMARY}" for name, m in IMPORTERS.items())
+
+def _importers() -> dict[str, ModuleType]:
+    from pipelines.io.importers import IMPORTERS  # every format's parser (pycolmap, open3d)
+
+    return IMPORTERS
+
+
+def _formats() -> str:
+    """The Formats section of the help: one line per importer."""
+    importers = _importers()
+    width = max(map(len, importers))
+    return "\b\nFormats:\n" + "\n".join(f"  {name:<{width}} {m.SUMMARY}" for name, m in importers.items())
 
 
 def _pose_sigma(ctx: click.Context, param: click.Parameter, value: str | None) -> tuple[float, float] | None:
@@ -34,11 +42,9 @@ def _pose_sigma(ctx: click.Context, param: click.Parameter, value: str | None) -
 
 @click.command(
     "import",
-    help=f"""Convert a public dataset into a semmap scan folder.
-
-\b
-Formats:
-{_FORMATS_HELP}
+    cls=ReferenceCommand,
+    reference=_formats,
+    help="""Convert a public dataset (FORMAT: the list below) into a semmap scan folder.
 
 Poses are projected onto SO(3) (the largest correction is reported) and the world is rotated to
 z-up (the dataset's gravity vector when it has one, else the dominant floor plane); the rotation
@@ -47,13 +53,13 @@ is recorded in scan.json. Format-specific keys (intrinsics, calibration) are set
 
 \b
 Example:
-  semmap import 7scenes ../shared/data/7scenes_redkitchen_1000 out/kitchen --link
-  semmap import tum rgbd_dataset_freiburg3_long_office_household out/office --stride 2
+  semmap import 7scenes ../shared/data/7scenes_redkitchen_1000 out/kitchen --link --stride 10
+  semmap import redwood ../shared/data/open3d_rgbd_testdata out/o3d --pose-sigma 0.02,1
   semmap import tum-detections ../shared/data/tum_fr3_long_office_yolo out/office_dets \\
       --set rgb_list=rgb_full_demo.txt --rgb-dir ../shared/data/tum_fr3_long_office_rgb17 --link
 """,
 )
-@click.argument("fmt", metavar="FORMAT", type=click.Choice(sorted(IMPORTERS)))
+@click.argument("fmt", metavar="FORMAT", type=LazyChoice(_importers))
 @click.argument("src", type=click.Path(path_type=Path))
 @click.argument("dst", type=click.Path(path_type=Path))
 @click.option(
@@ -78,7 +84,7 @@ Example:
 )
 @config_options
 @strict_option
-@click.option("--force", is_flag=True, help="Replace DST if it exists.")
+@force_option("DST")
 @command
 def import_scan(
     fmt: str,
@@ -95,7 +101,10 @@ def import_scan(
     force: bool,
     ui: Ui,
 ) -> None:
-    module = IMPORTERS[fmt]
+    from pipelines.io.importers.common import ImportOptions
+    from pipelines.io.importers.common import import_scan as run_import
+
+    module = _importers()[fmt]
     if any(o.split("=", 1)[0] == "help" for o in overrides):
         for key, p in module.CONFIG.items():
             click.echo(f"{key} = {p.default!r}  # {p.doc}")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import click
 
-from pipelines.io.config import describe, resolve_config
-from pipelines.io.scan_reader import Scan
-from pipelines.localize import build, query
+from pipelines.io.config import resolve_config
 from pipelines.localize.config import (
     BUILD_CONFIG,
     BUILD_PRESETS,
@@ -17,7 +16,7 @@ from pipelines.localize.config import (
     QUERY_CONFIG,
     QUERY_PRESETS,
 )
-from semmap_cli.options import config_options, strict_option
+from semmap_cli.options import F, config_options, force_option, preset_option, presets_and_keys, strict_option
 from semmap_cli.ui import Ui, command
 
 
@@ -27,21 +26,21 @@ def localize() -> None:
 
     \b
     Example:
-      semmap localize build-map out/kitchen out/kitchen --set frame_stride=20
-      semmap localize query out/kitchen out/kitchen out/kq --detector orb --matcher coplamatch \\
-          --set frame_stride=20 --set frame_offset=10
-      semmap eval localize out/kq out/kitchen --json
+      semmap localize build-map example_data/home3 out/home3-map --set frame_stride=4
+      semmap localize query out/home3-map example_data/home3 out/home3-orb --detector orb \\
+          --set frame_stride=8 --set frame_offset=2
+      semmap eval localize out/home3-orb example_data/home3 --json
     """
 
 
-def _common(presets: dict) -> click.decorators.FC:
-    def decorate(fn):
+def _common(presets: dict, out: str) -> Callable[[F], F]:
+    """--preset, --config/--set, --force (for `out`) and --strict, as every localize command has them."""
+
+    def decorate(fn: F) -> F:
         fn = strict_option(fn)
-        fn = click.option("--force", is_flag=True, help="Redo even when the output is up to date.")(fn)
+        fn = force_option(out)(fn)
         fn = config_options(fn)
-        return click.option(
-            "--preset", type=click.Choice(sorted(presets)), default=None, help="Named configuration preset."
-        )(fn)
+        return preset_option(presets)(fn)
 
     return decorate
 
@@ -54,13 +53,13 @@ has no depth), a plane per point (MAP/floorplan/ walls when `semmap floorplan SC
 Open3D plane segmentation), VLAD vectors (also from ORB, AKAZE and BRISK keypoints, for their
 queries), and a COLMAP export.
 
-\b
-Presets: {", ".join(BUILD_PRESETS)}. Keys (--set key=value; see docs/localize.md):
-{describe(BUILD_CONFIG)}
+{presets_and_keys(BUILD_PRESETS, BUILD_CONFIG, "docs/localize.md")}
 
 \b
 Example:
-  semmap localize build-map out/kitchen out/kitchen --detector sift --set frame_stride=20
+  semmap localize build-map example_data/home3 out/home3-map --detector sift --set frame_stride=4
+  semmap floorplan example_data/home3 out/home3
+  semmap localize build-map example_data/home3 out/home3 --set frame_stride=4
 """,
 )
 @click.argument("scan", type=click.Path(path_type=Path))
@@ -68,7 +67,7 @@ Example:
 @click.option(
     "--detector", type=click.Choice(DETECTORS), default=None, help="Keypoint detector (default sift)."
 )
-@_common(BUILD_PRESETS)
+@_common(BUILD_PRESETS, "MAP/localize_map")
 @command
 def build_map(
     scan: Path,
@@ -81,6 +80,9 @@ def build_map(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.scan_reader import Scan
+    from pipelines.localize import build  # OpenCV, Open3D and pycolmap load only when it runs
+
     sets = [*overrides, *([f'detector="{detector}"'] if detector else [])]
     config = resolve_config(BUILD_CONFIG, BUILD_PRESETS, preset, config_file, sets)
     opened = Scan.open(scan)
@@ -110,15 +112,14 @@ map's descriptor; --adapt-keypoints re-estimates them the SIFT way (an upper bou
 coplamatch, queries with depth images also get their planes segmented from it (query_planes). The
 queries' own poses are never read (they are ground truth for `semmap eval localize`).
 
-\b
-Presets: {", ".join(QUERY_PRESETS)}. Keys (--set key=value; see docs/localize.md):
-{describe(QUERY_CONFIG)}
+{presets_and_keys(QUERY_PRESETS, QUERY_CONFIG, "docs/localize.md")}
 
 \b
 Example:
-  semmap localize query out/kitchen out/kitchen out/kq --detector orb --matcher coplamatch \\
-      --set frame_stride=20 --set frame_offset=10
-  semmap eval localize out/kq out/kitchen
+  semmap localize build-map example_data/home3 out/home3-map --set frame_stride=4
+  semmap localize query out/home3-map example_data/home3 out/home3-orb --detector orb --matcher coplamatch \\
+      --set frame_stride=8 --set frame_offset=2
+  semmap eval localize out/home3-orb example_data/home3
 """,
 )
 @click.argument("map_root", metavar="MAP", type=click.Path(path_type=Path))
@@ -131,7 +132,7 @@ Example:
     "--matcher", type=click.Choice(MATCHERS), default=None, help="2D–3D matcher (default coplamatch)."
 )
 @click.option("--adapt-keypoints", is_flag=True, help="Rescale and re-orient query keypoints the SIFT way.")
-@_common(QUERY_PRESETS)
+@_common(QUERY_PRESETS, "OUT/localize")
 @command
 def query_cmd(
     map_root: Path,
@@ -147,6 +148,9 @@ def query_cmd(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.scan_reader import Scan
+    from pipelines.localize import query  # OpenCV and pycolmap load only when it runs
+
     sets = list(overrides)
     sets += [f'detector="{detector}"'] if detector else []
     sets += [f'matcher="{matcher}"'] if matcher else []

@@ -26,10 +26,14 @@ from semmap_cli.validate_cmd import validate
 def cli() -> None:
     """semmap: indoor RGB-D scans to semantic maps, and how good they are.
 
+    Every command's --help has examples; they run as shown from the repository root, on the committed
+    example scan example_data/home3 (docs/cli.md).
+
     \b
     Example:
-      semmap import 7scenes ../shared/data/7scenes_redkitchen_1000 out/kitchen
-      semmap validate out/kitchen
+      semmap validate example_data/home3
+      semmap floorplan example_data/home3 out/home3
+      semmap eval floorplan out/home3 example_data/home3
     """
 
 

@@ -9,14 +9,11 @@ import click
 
 from pipelines.errors import ConfigError
 from pipelines.io.config import describe, resolve_config
-from pipelines.io.scan_reader import Scan
-from pipelines.objects.backends import BACKENDS, get_backend
+from pipelines.objects import config as boxes_config
 from pipelines.objects.config import BACKEND_BOXES, BACKEND_VOXELS
-from pipelines.objects.stage import run
-from semmap_cli.options import config_options, strict_option
+from pipelines.objects.voxels import config as voxels_config
+from semmap_cli.options import config_options, force_option, preset_option, strict_option
 from semmap_cli.ui import Ui, command
-
-_PRESETS = sorted({p for b in BACKENDS.values() for p in b.presets})
 
 
 @click.command(
@@ -34,23 +31,22 @@ enter). Frames are streamed; pose covariances (frames.parquet pose_cov) gate and
 \b
 Presets: ltc (default), naive (the baseline: 3D IoU association, no visibility flags, no merging,
 no non-detections). Keys (--set key=value; see docs/objects.md):
-{describe(BACKENDS[BACKEND_BOXES].config)}
+{describe(boxes_config.CONFIG)}
 
 Backend voxels (Voxeland, docs/voxels.md): a sparse voxel map (default 5 cm) with occupancy and
 free space from depth; each cleaned mask votes for an instance in its voxels (a Dirichlet per voxel
 over instances and background), each detection's class scores are evidence for its instance's
 category (a Dirichlet per instance); quantified uncertainty lists the instances to re-observe or
 re-classify (reobserve.parquet), and with --disambiguate URL --vlm-model NAME a vision-language model
-(any OpenAI-compatible chat endpoint) is shown the uncertain ones and its answers become evidence.
-Presets: voxeland (default), majority and hard (baselines). Keys: docs/voxels.md.
+(any OpenAI-compatible chat endpoint, e.g. Ollama's http://localhost:11434/v1 with llava) is shown the
+uncertain ones and its answers become evidence. Presets: voxeland (default), majority and hard
+(baselines). Keys: docs/voxels.md.
 
 \b
 Example:
   semmap objects example_data/home3 out/home3
   semmap objects example_data/home3 out/home3-voxels --backend voxels
-  semmap objects example_data/home3 out/h3v --backend voxels \\
-      --disambiguate http://localhost:11434/v1 --vlm-model llava
-  semmap synth out/visits --sessions 2 --change 0.2
+  semmap synth out/visits --preset tiny --frames 40 --sessions 2 --change 0.2
   semmap objects out/visits/session1 out/s1
   semmap objects out/visits/session2 out/s2 --map out/s1
 """,
@@ -59,7 +55,7 @@ Example:
 @click.argument("out", type=click.Path(path_type=Path))
 @click.option(
     "--backend",
-    type=click.Choice(sorted(BACKENDS)),
+    type=click.Choice(boxes_config.CONFIG["backend"].choices),
     default=BACKEND_BOXES,
     show_default=True,
     help="Object primitive.",
@@ -71,7 +67,7 @@ Example:
     default=None,
     help="An earlier run's OUT (or OUT/objects): update its map with this scan (a later session).",
 )
-@click.option("--preset", type=click.Choice(_PRESETS), default=None, help="Named configuration preset.")
+@preset_option({*boxes_config.PRESETS, *voxels_config.PRESETS})
 @click.option(
     "--disambiguate",
     metavar="URL",
@@ -80,7 +76,7 @@ Example:
 )
 @click.option("--vlm-model", metavar="NAME", default=None, help="voxels: the model --disambiguate asks.")
 @config_options
-@click.option("--force", is_flag=True, help="Rebuild even when OUT/objects is up to date.")
+@force_option("OUT/objects")
 @strict_option
 @command
 def objects(
@@ -97,6 +93,10 @@ def objects(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.scan_reader import Scan
+    from pipelines.objects.backends import get_backend
+    from pipelines.objects.stage import run  # the mappers (Open3D) load only when it runs
+
     chosen = get_backend(backend)
     preset = preset or chosen.default_preset
     vlm = [f"disambiguate={json.dumps(disambiguate)}"] if disambiguate is not None else []

@@ -6,11 +6,34 @@ from pathlib import Path
 
 import click
 
-from pipelines.io.config import describe, resolve_config
-from pipelines.places import CONFIG, PRESETS, plan_views, run
-from pipelines.places.planner import POLICIES
-from semmap_cli.options import config_options
+from pipelines.io.config import resolve_config
+from semmap_cli.options import (
+    LazyChoice,
+    ReferenceCommand,
+    config_options,
+    force_option,
+    preset_option,
+    presets_and_keys,
+)
 from semmap_cli.ui import Ui, command
+
+
+def _presets() -> list[str]:
+    from pipelines.places import PRESETS  # the knowledge bases and the planner (numpy, scipy)
+
+    return list(PRESETS)
+
+
+def _policies() -> tuple[str, ...]:
+    from pipelines.places.planner import POLICIES
+
+    return POLICIES
+
+
+def _reference() -> str:
+    from pipelines.places import CONFIG, PRESETS
+
+    return presets_and_keys(PRESETS, CONFIG, "docs/places.md")
 
 
 class _DefaultGroup(click.Group):
@@ -33,6 +56,8 @@ class _DefaultGroup(click.Group):
 
 \b
 Example:
+  semmap floorplan example_data/home3 out/home3
+  semmap objects example_data/home3 out/home3
   semmap places out/home3 out/home3
   semmap places plan-views out/home3 --path example_data/home3/gt/trajectory.parquet --policy mdp
 """,
@@ -43,30 +68,28 @@ def places_group() -> None:
 
 @places_group.command(
     "categorize",
-    help=f"""Categorize each place of MAP from the objects mapped inside it, into OUT/places/.
+    cls=ReferenceCommand,
+    reference=_reference,
+    help="""Categorize each place of MAP from the objects mapped inside it, into OUT/places/.
 
 MAP is an output folder with objects/ (semmap objects) and, optionally, floorplan/ (its rooms are the
 places). --places FILE.json gives the polygons instead; with neither, the whole map is one place.
 Writes places.parquet (category distribution and entropy per place) and floorplan.svg (rooms named).
 
 \b
-Presets: {", ".join(PRESETS)}. Keys (--set key=value; see docs/places.md):
-{describe(CONFIG)}
-
-\b
 Example:
+  semmap floorplan example_data/home3 out/home3
+  semmap objects example_data/home3 out/home3
   semmap places out/home3 out/home3
-  semmap places out/kitchen out/kitchen --preset open-vocabulary --json
+  semmap places out/home3 out/home3-open --preset open-vocabulary --json
 """,
 )
 @click.argument("map_dir", metavar="MAP", type=click.Path(path_type=Path))
 @click.argument("out", type=click.Path(path_type=Path))
 @click.option("--places", "places_file", type=click.Path(path_type=Path), help="JSON file of place polygons.")
-@click.option(
-    "--preset", type=click.Choice(sorted(PRESETS)), default=None, help="Named configuration preset."
-)
+@preset_option(_presets)
 @config_options
-@click.option("--force", is_flag=True, help="Redo even when OUT/places is up to date.")
+@force_option("OUT/places")
 @command
 def categorize(
     map_dir: Path,
@@ -78,6 +101,8 @@ def categorize(
     force: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.places import CONFIG, PRESETS, run
+
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
     result = run(map_dir, out, config, places_file=places_file, force=force)
     c = result.counts
@@ -99,13 +124,14 @@ finite-horizon dynamic programming, replanned each step), fixed, rotating, explo
 
 \b
 Example:
+  semmap floorplan example_data/home3 out/home3
   semmap places plan-views out/home3 --path example_data/home3/gt/trajectory.parquet \\
       --policy mdp --horizon 10 --out out/home3/views.parquet
 """,
 )
 @click.argument("map_dir", metavar="MAP", type=click.Path(path_type=Path))
 @click.option("--path", "path_file", required=True, type=click.Path(path_type=Path), help="Robot path table.")
-@click.option("--policy", type=click.Choice(POLICIES), default="mdp", show_default=True, help="Pan policy.")
+@click.option("--policy", type=LazyChoice(_policies), default="mdp", show_default=True, help="Pan policy.")
 @click.option("--places", "places_file", type=click.Path(path_type=Path), help="JSON file of place polygons.")
 @click.option("--fov-deg", type=float, default=None, help="Horizontal field of view (default: fov_deg).")
 @click.option("--pan-range-deg", type=float, default=None, help="Total pan range (default: pan_range_deg).")
@@ -130,6 +156,8 @@ def plan_views_cmd(
     overrides: tuple[str, ...],
     ui: Ui,
 ) -> None:
+    from pipelines.places import CONFIG, plan_views
+
     config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
     given = {"fov_deg": fov_deg, "pan_range_deg": pan_range_deg, "pan_speed_deg_s": pan_speed_deg_s}
     config.update({k: v for k, v in {**given, "horizon": horizon}.items() if v is not None})

@@ -7,10 +7,8 @@ from pathlib import Path
 import click
 
 from pipelines.detections.refine_config import CONFIG, PRESETS
-from pipelines.detections.refine_stage import run
-from pipelines.io.config import describe, resolve_config
-from pipelines.io.scan_reader import Scan
-from semmap_cli.options import stage_options
+from pipelines.io.config import resolve_config
+from semmap_cli.options import presets_and_keys, stage_options
 from semmap_cli.ui import Ui, command
 
 
@@ -26,9 +24,7 @@ also runs backward in time and both passes are merged per frame (smoothed class 
 before an object's first detections); --preset causal is the paper's online filter alone. The output
 table has the input's schema plus `track` and `source_det` (docs/refine-detections.md).
 
-\b
-Presets: {", ".join(PRESETS)}. Keys (--set key=value):
-{describe(CONFIG)}
+{presets_and_keys(PRESETS, CONFIG, "docs/refine-detections.md")}
 
 \b
 Example:
@@ -49,6 +45,9 @@ def refine_detections(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.detections.refine_stage import run  # the refinement loads only when it runs
+    from pipelines.io.scan_reader import Scan
+
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
     opened = Scan.open(scan)
     result = run(opened, out, config, ui.progress(), strict=strict, force=force)

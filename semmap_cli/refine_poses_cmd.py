@@ -7,10 +7,8 @@ from pathlib import Path
 import click
 
 from pipelines.io.config import describe, resolve_config
-from pipelines.io.scan_reader import Scan
 from pipelines.poses.config import CONFIG, PRESETS
-from pipelines.poses.stage import run
-from semmap_cli.options import config_options, strict_option
+from semmap_cli.options import config_options, force_option, strict_option
 from semmap_cli.ui import Ui, command
 
 
@@ -39,7 +37,7 @@ Example:
 @click.argument("dst", type=click.Path(path_type=Path))
 @config_options
 @strict_option
-@click.option("--force", is_flag=True, help="Replace DST if it exists.")
+@force_option("DST")
 @command
 def refine_poses(
     scan: Path,
@@ -50,6 +48,9 @@ def refine_poses(
     force: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.scan_reader import Scan
+    from pipelines.poses.stage import run  # Open3D's ICP loads only when it runs
+
     config = resolve_config(CONFIG, PRESETS, None, config_file, overrides)
     opened = Scan.open(scan)
     c = run(opened, dst, config, ui.progress(), strict=strict, force=force)

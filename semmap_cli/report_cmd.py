@@ -8,8 +8,6 @@ from pathlib import Path
 import click
 
 from pipelines.errors import BadInputError
-from pipelines.runner.history import read_history
-from pipelines.runner.report import REPORT_HTML, REPORT_MD, write_history_report
 from semmap_cli.ui import Ui, command
 
 REGRESSION_EXIT = 3
@@ -18,7 +16,7 @@ REGRESSION_EXIT = 3
 @click.command(
     "report",
     help=f"""Write a Markdown and a static HTML report of a `semmap batch` history into OUT/
-({REPORT_MD}, {REPORT_HTML} with its figures inlined, and the figures as PNG): the latest run and
+(report.md, report.html with its figures inlined, and the figures as PNG): the latest run and
 its failures, its changes against the previous run, the latest values per scan, and each headline
 metric over runs and per scan.
 
@@ -28,8 +26,9 @@ TOL (absolute, in the metric's units) against the previous run, or a scan that r
 
 \b
 Example:
-  semmap report out/nightly/history.parquet out/nightly/report
-  semmap report out/nightly/history.parquet out/nightly/report --fail-on-regression 0.02
+  semmap batch example_data/batch_home.toml --executor local
+  semmap report out/batch-home/history.parquet out/batch-home/report
+  semmap report out/batch-home/history.parquet out/batch-home/report --fail-on-regression 0.02
 """,
 )
 @click.argument("history", type=click.Path(path_type=Path))
@@ -44,6 +43,9 @@ Example:
 )
 @command
 def report(history: Path, out: Path, tolerance: float | None, ui: Ui) -> None:
+    from pipelines.runner.history import read_history
+    from pipelines.runner.report import REPORT_HTML, write_history_report  # pandas, matplotlib
+
     frame = read_history(history).to_pandas()
     if frame.empty:
         raise BadInputError(history, "holds no run")

@@ -4,28 +4,33 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from pipelines.runner.pipeline_file import load_pipeline
-from pipelines.runner.registry import STAGES
-from pipelines.runner.run import ScanRun, run_scan
-from semmap_cli.options import strict_option
+from semmap_cli.options import ReferenceCommand, force_option, strict_option
 from semmap_cli.ui import Ui, command
 
-_STAGE_LIST = "\n".join(f"  {name}: {s.summary}" for name, s in STAGES.items())
+if TYPE_CHECKING:
+    from pipelines.runner.run import ScanRun
+
+
+def _stage_list() -> str:
+    """The Stages section of the help: one line per stage a pipeline file can name."""
+    from pipelines.runner.registry import STAGES  # imports every stage and evaluation
+
+    return "\b\nStages:\n" + "\n".join(f"  {name}: {s.summary}" for name, s in STAGES.items())
 
 
 @click.command(
     "run",
-    help=f"""Run the stages PIPELINE.toml names on SCAN into OUT, in dependency order; stages whose
+    cls=ReferenceCommand,
+    reference=_stage_list,
+    help="""Run the stages PIPELINE.toml names on SCAN into OUT, in dependency order; stages whose
 artifacts are up to date are skipped. One summary at the end: each stage (ran or up to date, time,
 where it wrote) and the headline metrics of the evaluations. With an `import` stage SCAN is the
-dataset folder and the other stages read OUT/scan/. Pipeline format: docs/batch.md.
-
-\b
-Stages:
-{_STAGE_LIST}
+dataset folder and the other stages read OUT/scan/. Pipeline format: docs/batch.md; the stages
+are listed below.
 
 \b
 Example:
@@ -36,10 +41,13 @@ Example:
 @click.argument("pipeline", type=click.Path(path_type=Path))
 @click.argument("scan", type=click.Path(path_type=Path))
 @click.argument("out", type=click.Path(path_type=Path))
-@click.option("--force", is_flag=True, help="Redo every stage even when up to date.")
+@force_option("every stage's output")
 @strict_option
 @command
 def run(pipeline: Path, scan: Path, out: Path, force: bool, strict: bool, ui: Ui) -> None:
+    from pipelines.runner.pipeline_file import load_pipeline
+    from pipelines.runner.run import run_scan
+
     plan = load_pipeline(pipeline)
     result = run_scan(plan, scan.name, scan, out, force=force, strict=strict, progress=ui.progress())
     show_scan(ui, result, f"pipeline {plan.name} on {scan} → {out}")
@@ -53,6 +61,8 @@ def run(pipeline: Path, scan: Path, out: Path, force: bool, strict: bool, ui: Ui
 
 def show_scan(ui: Ui, result: ScanRun, title: str) -> None:
     """The stages table, then one table of headline metrics per evaluation stage."""
+    from pipelines.runner.registry import STAGES
+
     ui.table(
         title,
         [

@@ -9,7 +9,7 @@ import click
 
 from pipelines.io.config import describe, resolve_config
 from pipelines.synth.presets import DEFAULT_PRESET, DETECTORS, POSE_MODELS, PRESETS, SPEC
-from semmap_cli.options import config_options
+from semmap_cli.options import config_options, force_option
 from semmap_cli.ui import Ui, command
 
 
@@ -27,9 +27,10 @@ Presets: {", ".join(PRESETS)} (default {DEFAULT_PRESET})
 
 \b
 Example:
-  semmap synth out/home --seed 3
-  semmap synth out/office --preset office8 --poses drifting --detector harsh --frames 400
-  semmap synth out/plan --layout my_plan.json --set depth_noise=false
+  semmap synth out/home --preset tiny --seed 3
+  semmap synth out/office --preset office8 --poses drifting --detector harsh \\
+      --frames 40 --width 160 --height 120
+  semmap synth out/plan --layout example_data/home3/gt/layout.json --set depth_noise=false --preset tiny
 """,
 )
 @click.argument("out", type=click.Path(path_type=Path))
@@ -44,7 +45,7 @@ Example:
 @click.option("--sessions", type=click.Choice(["1", "2"]), help="2: OUT/session1 and OUT/session2.")
 @click.option("--change", type=click.FloatRange(0, 1), help="Share of objects changed between sessions.")
 @config_options
-@click.option("--force", is_flag=True, help="Replace OUT if it exists.")
+@force_option("OUT")
 @command
 def synth(
     out: Path,

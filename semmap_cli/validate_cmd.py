@@ -7,7 +7,6 @@ from pathlib import Path
 
 import click
 
-from pipelines.io.validate import validate_scan
 from semmap_cli.ui import Ui, command
 
 
@@ -23,6 +22,8 @@ def validate(scan: Path, ui: Ui) -> None:
     Example:
       semmap validate example_data/home3 --json
     """
+    from pipelines.io.validate import validate_scan
+
     progress = ui.progress()
     progress.start(None, f"validating {scan}")
     report = validate_scan(scan, on_frame=progress.advance)

@@ -7,7 +7,6 @@ left, in the world frame: R = Exp(δφ)·R̂.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 _SMALL = 1e-10
 
@@ -24,11 +23,15 @@ def hat(v: np.ndarray) -> np.ndarray:
 
 def so3_exp(phi: np.ndarray) -> np.ndarray:
     """Rotation matrix Exp(φ) of a rotation vector (axis × angle)."""
+    from scipy.spatial.transform import Rotation  # scipy.spatial costs 0.3 s: not for `semmap validate`
+
     return Rotation.from_rotvec(np.asarray(phi, dtype=float)).as_matrix()
 
 
 def so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector Log(R) of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(np.asarray(R, dtype=float)).as_rotvec()
 
 

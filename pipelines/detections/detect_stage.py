@@ -1,10 +1,11 @@
 """The `detect` stage: an ONNX box detector over a scan's frames, with masks from depth, written into the
-scan itself (`detections.parquet`, `masks/`, and the detector's record in `scan.json`).
+scan itself (`detections.parquet`, `masks/`, and the detector's record in `scan.json`), or into a new scan
+folder OUT that holds those three and links every other entry of the scan.
 
 Frames are decoded ahead in the reader's threads, run through the detector `batch` at a time, and their
 masks are encoded to PNG in a small thread pool, so only the rows of the table are held (memory flat in
 the scan's length). Everything is written into a hidden folder inside the scan and swapped in at the
-end: an error or Ctrl-C leaves the scan exactly as it was.
+end (or into a hidden folder that becomes OUT): an error or Ctrl-C leaves the scan exactly as it was.
 
 Stuff rows of an earlier detections.parquet (the wall, floor and ceiling masks of a panoptic source) are
 kept, renumbered after the frame's new things, with their masks: the floor plan's wall masks survive a
@@ -38,6 +39,7 @@ from pipelines.detections.runners import open_detector
 from pipelines.detections.runners.common import Detector, Kept, class_probs
 from pipelines.detections.runners.labels import label_map
 from pipelines.errors import BadInputError
+from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Frame, Scan
@@ -206,6 +208,24 @@ def swap_in(staging: Path, root: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+@contextmanager
+def output_folder(root: Path, out: Path, force: bool) -> Iterator[Path]:
+    """The folder the new files go to: staged inside the scan and swapped in (`out` is the scan), or
+    staged as the new scan folder `out`, which also gets a symlink to every other entry of the scan and
+    replaces an existing `out` only with `force`."""
+    if out.exists() and out.resolve() == root.resolve():
+        with staging_folder(root) as tmp:
+            yield tmp
+            swap_in(tmp, root)
+        return
+    with atomic_directory(out, overwrite=force) as tmp:
+        (tmp / MASKS).mkdir()
+        yield tmp
+        for entry in root.iterdir():
+            if entry.name not in (MASKS, DETECTIONS_PARQUET, SCAN_JSON) and not entry.name.startswith("."):
+                os.symlink(entry.resolve(), tmp / entry.name)
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -257,12 +277,16 @@ def run(
     *,
     labels: Path | None = None,
     strict: bool = False,
+    out_dir: Path | None = None,
+    force: bool = False,
 ) -> StageResult:
     """Detect objects in every frame of `scan` with `model` (architecture `arch`), replacing the scan's
-    thing detections; `labels` is the model's class-name file (default: COCO's 80)."""
+    thing detections, or writing them into the new scan folder `out_dir` (`force`: replace it if it
+    exists); `labels` is the model's class-name file (default: COCO's 80)."""
     t_start = time.perf_counter()
     progress = progress or SilentProgress()
     model = Path(model)
+    out = scan.root if out_dir is None else Path(out_dir)
     check_ranges(config)
     if not scan.has_rgb:
         raise BadInputError(scan.root / FRAMES_PARQUET, "detection needs colour images (column rgb is empty)")
@@ -270,7 +294,7 @@ def run(
     scan_labels = list(scan.meta.labels) or list(detector.labels)
     n_entries = len(scan_labels) + 1
     stuff = kept_stuff(scan, n_entries)
-    with staging_folder(scan.root) as tmp:
+    with output_folder(scan.root, out, force) as tmp:
         fd = FrameDetector(scan, detector, scan_labels, config, tmp)
         frames, loop_s, warnings = _frame_loop(scan, fd, config["batch"], progress, strict)
         if frames == 0:
@@ -300,7 +324,6 @@ def run(
             "created": datetime.now(UTC).isoformat(timespec="seconds"),
         }
         replace(scan.meta, labels=scan_labels, detections=record).save(tmp / SCAN_JSON)
-        swap_in(tmp, scan.root)
         fd.tick("write", t)
     counts = {
         "frames": frames,
@@ -317,4 +340,4 @@ def run(
     timings = {k: round(fd.timings[k], 4) for k in _STEPS}
     timings.update(frame_loop=round(loop_s, 4), total=round(time.perf_counter() - t_start, 4))
     warnings += [f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped]
-    return StageResult(STAGE, scan.root, counts, timings, False, warnings)
+    return StageResult(STAGE, out, counts, timings, False, warnings)

@@ -11,8 +11,6 @@ from pipelines.runner.executors import EXECUTORS, OnDone, run_dask, run_local
 from pipelines.runner.history import append_history, git_revision, new_run_id, now_utc, run_rows
 from pipelines.runner.run import Notify, ScanRun
 
-PARTIAL_FAILURE_EXIT = 3  # `semmap batch`: some scans failed, the others finished and are in the history
-
 
 @dataclass
 class BatchRun:

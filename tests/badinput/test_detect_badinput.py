@@ -56,8 +56,13 @@ def test_not_an_onnx_file(scan: Path, tmp_path: Path) -> None:
 
 
 def test_unknown_arch(scan: Path, tmp_path: Path) -> None:
+    """--arch is a choice of the known architectures: a usage error naming them, the scan untouched."""
     model = write_text(tmp_path / "model.onnx", "never read")
-    check(scan, (model, "ssd"), model, "unknown arch 'ssd' (known: nanodet, yolox)")
+    before = snapshot(scan)
+    result = detect(scan, model, "ssd")
+    assert result.exit_code == 2
+    assert "Invalid value for '--arch': 'ssd' is not one of 'nanodet', 'yolox'." in result.stderr
+    assert snapshot(scan) == before
 
 
 def test_unknown_config_key(scan: Path, tmp_path: Path) -> None:
