@@ -2,6 +2,7 @@
 
 python -m benchmarks.run_all            # all benchmarks
 python -m benchmarks.run_all reader     # only bench_reader
+python -m benchmarks.run_all startup    # only bench_startup: `semmap --version`, `--help`, `validate`
 """
 
 from __future__ import annotations

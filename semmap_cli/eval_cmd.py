@@ -48,8 +48,10 @@ def eval_group() -> None:
 
     \b
     Example:
+      semmap floorplan example_data/home3 out/home3
       semmap eval floorplan out/home3 example_data/home3 --json
       semmap eval detections example_data/home3 example_data/home3
+      semmap objects example_data/home3 out/home3
       semmap eval objects out/home3 example_data/home3 --json
     """
 
@@ -120,6 +122,7 @@ def eval_detections(
     \b
     Example:
       semmap eval detections example_data/home3 example_data/home3
+      semmap refine-detections example_data/home3 out/home3
       semmap eval detections out/home3 example_data/home3 --set score_min=0.5 --json
     """
     from eval import detections
@@ -148,8 +151,9 @@ def eval_objects(pred: Path, gt: Path, config_file: Path | None, overrides: tupl
 
     \b
     Example:
+      semmap objects example_data/home3 out/home3
       semmap eval objects out/home3 example_data/home3
-      semmap eval objects out2 scans/home/session2 --set min_visible_px=500 --json
+      semmap eval objects out/home3 example_data/home3 --set min_visible_px=500 --json
     """
     from eval import objects
 
@@ -173,7 +177,7 @@ def eval_places(scan: Path, config_file: Path | None, overrides: tuple[str, ...]
     \b
     Example:
       semmap eval places example_data/home3 --json
-      semmap eval places scans/home-free-1 --set kb='"open-vocabulary"' --set seed=2
+      semmap eval places example_data/home3 --set kb='"open-vocabulary"' --set seed=2
     """
     from eval import places as places_eval
     from eval.report import write_report
@@ -209,7 +213,10 @@ def eval_localize(pred: Path, gt: Path, ui: Ui) -> None:
 
     \b
     Example:
-      semmap eval localize out/kq out/kitchen --json
+      semmap localize build-map example_data/home3 out/home3-map --set frame_stride=8
+      semmap localize query out/home3-map example_data/home3 out/home3-q \\
+          --set frame_stride=16 --set frame_offset=4
+      semmap eval localize out/home3-q example_data/home3 --json
     """
     from eval import localize as localize_eval
 

@@ -26,9 +26,9 @@ def localize() -> None:
 
     \b
     Example:
-      semmap localize build-map example_data/home3 out/home3-map --set frame_stride=4
+      semmap localize build-map example_data/home3 out/home3-map --set frame_stride=8
       semmap localize query out/home3-map example_data/home3 out/home3-orb --detector orb \\
-          --set frame_stride=8 --set frame_offset=2
+          --set frame_stride=16 --set frame_offset=4
       semmap eval localize out/home3-orb example_data/home3 --json
     """
 
@@ -57,9 +57,9 @@ queries), and a COLMAP export.
 
 \b
 Example:
-  semmap localize build-map example_data/home3 out/home3-map --detector sift --set frame_stride=4
+  semmap localize build-map example_data/home3 out/home3-map --detector sift --set frame_stride=8
   semmap floorplan example_data/home3 out/home3
-  semmap localize build-map example_data/home3 out/home3 --set frame_stride=4
+  semmap localize build-map example_data/home3 out/home3 --set frame_stride=8
 """,
 )
 @click.argument("scan", type=click.Path(path_type=Path))
@@ -116,9 +116,9 @@ queries' own poses are never read (they are ground truth for `semmap eval locali
 
 \b
 Example:
-  semmap localize build-map example_data/home3 out/home3-map --set frame_stride=4
+  semmap localize build-map example_data/home3 out/home3-map --set frame_stride=8
   semmap localize query out/home3-map example_data/home3 out/home3-orb --detector orb --matcher coplamatch \\
-      --set frame_stride=8 --set frame_offset=2
+      --set frame_stride=16 --set frame_offset=4
   semmap eval localize out/home3-orb example_data/home3
 """,
 )

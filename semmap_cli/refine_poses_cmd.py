@@ -29,8 +29,8 @@ Keys (--set key=value):
 
 \b
 Example:
-  semmap refine-poses out/visits/session1 out/visits/session1-refined
-  semmap objects out/visits/session1-refined out/s1
+  semmap refine-poses example_data/home3 out/home3-refined
+  semmap objects out/home3-refined out/home3
 """,
 )
 @click.argument("scan", type=click.Path(path_type=Path))
