@@ -37,9 +37,10 @@ GT_FLOORPLAN = "gt/floorplan.json"
 # The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
 CONFIG: dict[str, Param] = {
     "max_angle_deg": Param(
-        MAX_ANGLE_DEG, "quads (walls, doors, windows) are eligible when parallel within this (deg)"
+        MAX_ANGLE_DEG,
+        "a predicted and a true quad (wall, door, window) match only when parallel within this (deg)",
     ),
-    "max_dist_m": Param(MAX_DIST_M, "and the predicted midpoint lies within this of the true line (m)"),
+    "max_dist_m": Param(MAX_DIST_M, "... and the predicted midpoint lies within this of the true line (m)"),
     "room_iou": Param(ROOM_IOU, "rooms match above this polygon IoU"),
     "corner_dist_m": Param(CORNER_DIST_M, "corners of matched rooms are correct within this distance (m)"),
     "corner_angle_deg": Param(CORNER_ANGLE_DEG, "correct corners' angles are correct within this (deg)"),

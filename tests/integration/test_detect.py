@@ -117,6 +117,24 @@ def test_a_rerun_replaces_the_things(home: Path, shared_data: Path) -> None:
     assert Scan.open(home).meta.detections["score_min"] == 0.5
 
 
+def test_out_is_a_new_scan_and_force_replaces_it(home: Path, shared_data: Path, tmp_path: Path) -> None:
+    """With OUT, SCAN stays as it was; OUT holds the new detections and links SCAN's other entries, so it
+    validates and reads as a scan. An existing OUT is refused unless --force."""
+    before = snapshot(home)
+    out = tmp_path / "detected"
+    assert detect(home, shared_data, out).exit_code == 0
+    assert snapshot(home) == before
+    assert (out / FRAMES_PARQUET).is_symlink() and not (out / DETECTIONS_PARQUET).is_symlink()
+    assert semmap("validate", out).exit_code == 0
+    dets = read_detections(out / DETECTIONS_PARQUET)
+    assert (dets.kind == THING).sum() > 0 and all((out / m).is_file() for m in dets.mask if m)
+    assert Scan.open(out).meta.detections["arch"] == "yolox"
+    again = detect(home, shared_data, out)
+    assert again.exit_code == 2 and "already exists (use --force to replace it)" in again.stderr
+    assert detect(home, shared_data, out, "--force", "--score-min", "0.5").exit_code == 0
+    assert Scan.open(out).meta.detections["score_min"] == 0.5
+
+
 def test_a_scan_without_labels_gets_the_models(tmp_path: Path, shared_data: Path) -> None:
     scan = make_scan(tmp_path / "plain", frames=3, width=96, height=64)
     meta = json.loads((scan / "scan.json").read_text())

@@ -69,6 +69,11 @@ def test_floorplan_with_wall_masks_reaches_its_thresholds(home: Path, tmp_path: 
         assert (tmp_path / "pred" / "eval" / "floorplan" / name).is_file()
     code, text = invoke("floorplan", home, tmp_path / "pred")
     assert code == 0 and "up to date" in text
+    # the matching tolerances are keys: walls parallel within 0.001° are none of them
+    strict = ("--set", "max_angle_deg=0.001")
+    code, text = invoke("eval", "floorplan", tmp_path / "pred", home, "--json", *strict)
+    assert code == 0, text
+    assert json.loads(text)["walls"]["f1_50"] < report["walls"]["f1_50"]
 
 
 def test_floorplan_from_geometry_only(home: Path, tmp_path: Path) -> None:
@@ -88,3 +93,5 @@ def test_bad_input_exits_2_and_writes_nothing(home: Path, tmp_path: Path) -> Non
     assert code == 2 and "walls.parquet" in text
     code, text = invoke("eval", "floorplan", tmp_path, tmp_path)
     assert code == 2
+    code, text = invoke("eval", "floorplan", tmp_path, home, "--set", "iou=0.3")
+    assert code == 2 and "unknown key 'iou'" in text
