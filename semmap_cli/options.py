@@ -73,7 +73,7 @@ class LazyChoice(click.Choice):
 
     @cached_property
     def choices(self) -> tuple[str, ...]:  # type: ignore[override]
-        return tuple(sorted(self._load()))
+        return tuple(self._load())
 
 
 def presets_and_keys(presets: Iterable[str], spec: ConfigSpec, doc: str) -> str:
