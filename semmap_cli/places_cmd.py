@@ -74,7 +74,8 @@ def places_group() -> None:
 
 MAP is an output folder with objects/ (semmap objects) and, optionally, floorplan/ (its rooms are the
 places). --places FILE.json gives the polygons instead; with neither, the whole map is one place.
-Writes places.parquet (category distribution and entropy per place) and floorplan.svg (rooms named).
+Writes places.parquet (category distribution and entropy per place) and floorplan.svg/.png (each
+room named by its category, with a legend).
 
 \b
 Example:

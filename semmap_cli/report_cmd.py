@@ -16,9 +16,10 @@ REGRESSION_EXIT = 3
 @click.command(
     "report",
     help=f"""Write a Markdown and a static HTML report of a `semmap batch` history into OUT/
-(report.md, report.html with its figures inlined, and the figures as PNG): the latest run and
-its failures, its changes against the previous run, the latest values per scan, and each headline
-metric over runs and per scan.
+(report.md, report.html with its charts inlined, and the charts as PNG): the latest run and its
+failures, its changes against the previous run, the latest values per scan, each scan's pictures
+(floor plan, objects; linked from the scan's output folder, so keep the report beside the batch
+output), and from the second run on each headline metric over runs and per scan.
 
 With --fail-on-regression TOL the exit code is {REGRESSION_EXIT} when a metric of a scan fell by more than
 TOL (absolute, in the metric's units) against the previous run, or a scan that ran before now fails
