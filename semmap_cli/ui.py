@@ -5,9 +5,14 @@ from __future__ import annotations
 import functools
 import json
 import logging
+import signal
 import sys
+import threading
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import click
@@ -16,7 +21,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from pipelines.errors import SemmapError
-from pipelines.io.stage import StageResult
+from pipelines.io.stage import SHOWN_WARNINGS, StageResult
+
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process SIGTERM ended
+
+
+class Terminated(BaseException):
+    """SIGTERM (cron, `timeout`, a job queue stopping the job) as an exception, so it unwinds through
+    the same cleanup as Ctrl-C: not an Exception, so no `except Exception` of a stage swallows it."""
 
 
 class Ui:
@@ -29,6 +42,8 @@ class Ui:
         self.out = Console(highlight=False, soft_wrap=True)
         self.err = Console(stderr=True, highlight=False, soft_wrap=True)
         self._bars: list[RichProgress] = []
+        self._warnings = 0  # warnings reported by this command
+        self._unshown = 0  # of those, the ones past SHOWN_WARNINGS not yet summarized
         logging.basicConfig(
             level=logging.DEBUG if verbose else logging.ERROR, format="%(levelname)s %(name)s: %(message)s"
         )
@@ -40,13 +55,30 @@ class Ui:
         return bar
 
     def close(self) -> None:
-        """Stop any progress bar a failing command left running, so its error line stands alone."""
+        """Stop any progress bar a failing command left running, so its error line stands alone, and
+        count the warnings that no stage summary has accounted for."""
         for bar in self._bars:
             bar.finish()
+        self._summarize_warnings(None, 0)
 
-    def warn(self, message: str) -> None:
-        if not self.quiet:
-            self.err.print(f"[yellow]warning:[/] {message}", markup=True)
+    def warn(self, message: str, console: Console | None = None) -> None:
+        """`warning: MESSAGE` on stderr (on `console`, a progress bar's, while one is drawn). Past the
+        first SHOWN_WARNINGS of a command, warnings are only counted, for one summary line."""
+        self._warnings += 1
+        if self._warnings > SHOWN_WARNINGS:
+            self._unshown += 1
+        elif not self.quiet:
+            (console or self.err).print(f"[yellow]warning:[/] {message}", markup=True)
+
+    def _summarize_warnings(self, file: Path | None, total: int) -> None:
+        """One line for the warnings not shown, pointing at the file that holds them all."""
+        if self._unshown and not self.quiet:
+            if file is not None:
+                where = f"all {total} in {file}"
+            else:
+                where = f"{self._warnings} in all; a stage's full list is its folder's warnings.txt"
+            self.err.print(f"[yellow]warning:[/] ... and {self._unshown} more ({where})", markup=True)
+        self._unshown = 0
 
     def error(self, message: str) -> None:
         self.err.print(f"error: {message}", markup=False)
@@ -65,6 +97,7 @@ class Ui:
     def stage_summary(self, title: str, result: StageResult, rows: list[tuple[str, Any]]) -> None:
         """A stage's summary table titled "TITLE → its output folder" (saying when it was up to date and
         skipped), then with --json the stage's result."""
+        self._summarize_warnings(result.warnings_file, result.total_warnings)
         skipped = " (up to date, skipped)" if result.skipped else ""
         self.table(f"{title} → {result.out_dir}{skipped}", rows)
         self.print_json(result.to_json())
@@ -107,10 +140,7 @@ class RichProgress:
                 self._bar.update(self._task, rate=f"{task.speed:5.1f} frames/s")
 
     def warn(self, message: str) -> None:
-        if self._bar is not None:
-            self._bar.console.print(f"[yellow]warning:[/] {message}")
-        else:
-            self.ui.warn(message)
+        self.ui.warn(message, None if self._bar is None else self._bar.console)
 
     def finish(self) -> None:
         if self._bar is not None:
@@ -129,7 +159,8 @@ def _fmt(v: Any) -> str:
 
 
 def command(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Add -v/--quiet/--json to a click command and map semmap errors to one line and an exit code."""
+    """Add -v/--quiet/--json to a click command and map semmap errors, Ctrl-C and SIGTERM to one line
+    and an exit code."""
 
     @click.option("-v", "--verbose", is_flag=True, help="Debug logging and tracebacks.")
     @click.option("-q", "--quiet", is_flag=True, help="No progress bars or tables.")
@@ -138,10 +169,11 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, verbose: bool, quiet: bool, as_json: bool, **kwargs: Any) -> Any:
         ui = Ui(verbose, quiet, as_json)
         try:
-            try:
-                return fn(*args, ui=ui, **kwargs)
-            finally:
-                ui.close()
+            with _sigterm_raises():
+                try:
+                    return fn(*args, ui=ui, **kwargs)
+                finally:
+                    ui.close()
         except SemmapError as exc:
             if verbose:
                 traceback.print_exc()
@@ -149,7 +181,10 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
             sys.exit(exc.exit_code)
         except KeyboardInterrupt:
             ui.error("interrupted; nothing was written")
-            sys.exit(130)
+            sys.exit(EXIT_INTERRUPTED)
+        except Terminated:
+            ui.error("terminated; nothing was written")
+            sys.exit(EXIT_TERMINATED)
         except click.exceptions.Exit:
             raise
         except Exception as exc:  # internal errors: exit 1, traceback with -v
@@ -159,3 +194,24 @@ def command(fn: Callable[..., Any]) -> Callable[..., Any]:
             sys.exit(1)
 
     return wrapper
+
+
+@contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """Within the block, SIGTERM raises Terminated in the main thread (the only one Python delivers
+    signals to; elsewhere, e.g. a command called from a worker thread, the handler stays as it was).
+    A second SIGTERM while the first unwinds is ignored, so the cleanup is not cut short; the
+    previous handler is restored after the block."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: FrameType | None) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from contextlib import ExitStack
 from datetime import UTC, datetime
@@ -22,10 +23,11 @@ from types import TracebackType
 from typing import Any
 
 from pipelines import __version__
-from pipelines.io.atomic import atomic_directory
-from pipelines.io.stage import StageResult
+from pipelines.io.atomic import atomic_directory, remove_leftovers
+from pipelines.io.stage import SHOWN_WARNINGS, WARNINGS_FILE, StageResult
 
 MANIFEST = "manifest.json"
+EVAL_DIR = "eval"  # PRED/eval/TASK/: where `semmap eval` writes its reports
 # Files whose content is hashed for the fingerprint; every other file counts by (path, size, mtime).
 _CONTENT_SUFFIXES = {".json", ".parquet", ".toml", ".txt", ".ply", ".glb"}
 _CONTENT_MAX_BYTES = 64 << 20
@@ -35,11 +37,8 @@ def fingerprint_inputs(paths: list[Path]) -> str:
     """A stable digest of input files/folders: tables and metadata by content, images by stat."""
     h = hashlib.sha256()
     for root in sorted(Path(p).absolute() for p in paths):
-        files = [root] if root.is_file() else sorted(q for q in root.rglob("*") if q.is_file())
-        for f in files:
+        for f in [root] if root.is_file() else _input_files(root):
             rel = f.name if f == root else str(f.relative_to(root))
-            if any(part.startswith(".") for part in Path(rel).parts):
-                continue
             st = f.stat()
             h.update(f"{root.name}/{rel}\0{st.st_size}\0".encode())
             if f.suffix.lower() in _CONTENT_SUFFIXES and st.st_size <= _CONTENT_MAX_BYTES:
@@ -47,6 +46,31 @@ def fingerprint_inputs(paths: list[Path]) -> str:
             else:
                 h.update(str(st.st_mtime_ns).encode())
     return h.hexdigest()
+
+
+def _input_files(root: Path) -> list[Path]:
+    """The files of an input folder that count, sorted: hidden ones (temporary folders included) are not
+    inputs, and neither are the outputs semmap writes into the folder itself (`semmap floorplan SCAN
+    SCAN`, `semmap eval TASK SCAN GT`): the top-level `eval/` report folder and every sub-folder that
+    holds a stage manifest. Without this, a stage writing into its own input would never be up to date."""
+    files = []
+    for d, dirs, names in os.walk(root, followlinks=True):
+        here = Path(d)
+        dirs[:] = [
+            n
+            for n in dirs
+            if not n.startswith(".")
+            and not (here == root and n == EVAL_DIR)
+            and not _is_stage_folder(here / n)
+        ]
+        files += [here / n for n in names if not n.startswith(".") and (here / n).is_file()]
+    return sorted(files)
+
+
+def _is_stage_folder(d: Path) -> bool:
+    """Whether d is a finished stage's output folder (its manifest.json names a stage)."""
+    manifest = read_manifest(d) if (d / MANIFEST).is_file() else None
+    return isinstance(manifest, dict) and "stage" in manifest
 
 
 def fingerprint_config(config: dict[str, Any]) -> str:
@@ -81,15 +105,25 @@ class StageOutput:
         self.counts: dict[str, Any] = {}
         self.timings_s: dict[str, float] = {}
         self.warnings: list[str] = []
+        self._warnings_total: int | None = None  # read back from the manifest of an up-to-date run
         self.up_to_date = False
         self._stack = ExitStack()
         self.dir: Path | None = None
 
     @property
     def result(self) -> StageResult:
-        return StageResult(
-            self.stage, self.final, self.counts, self.timings_s, self.up_to_date, self.warnings
+        result = StageResult(
+            self.stage,
+            self.final,
+            self.counts,
+            self.timings_s,
+            self.up_to_date,
+            self.warnings,
+            self._warnings_total,
         )
+        if result.total_warnings:
+            result.warnings_file = self.final / WARNINGS_FILE
+        return result
 
     def __enter__(self) -> StageOutput:
         self._t0 = time.perf_counter()
@@ -99,7 +133,7 @@ class StageOutput:
         old = read_manifest(self.final)
         if (
             not self.force
-            and old is not None
+            and isinstance(old, dict)
             and old.get("input_fingerprint") == self._input_fp
             and old.get("config_fingerprint") == self._config_fp
             and old.get("semmap_version") == __version__
@@ -107,6 +141,9 @@ class StageOutput:
             self.up_to_date = True
             self.counts = dict(old.get("counts", {}))
             self.timings_s = dict(old.get("timings_s", {}))
+            self.warnings = list(old.get("warnings", []))
+            self._warnings_total = old.get("warnings_total", len(self.warnings))
+            remove_leftovers(self.final)  # a run killed while swapping in this folder left its old one
             return self
         self.dir = self._stack.enter_context(atomic_directory(self.final, overwrite=True))
         return self
@@ -115,19 +152,31 @@ class StageOutput:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> bool:
         if exc_type is None and not self.up_to_date:
-            self.timings_s.setdefault("total", round(time.perf_counter() - self._t0, 3))
-            manifest = {
-                "stage": self.stage,
-                "semmap_version": __version__,
-                "config": self.config,
-                "config_fingerprint": self._config_fp,
-                "inputs": [str(p.absolute()) for p in self.inputs],
-                "input_fingerprint": self._input_fp,
-                "started": self._started,
-                "finished": datetime.now(UTC).isoformat(timespec="seconds"),
-                "counts": self.counts,
-                "timings_s": self.timings_s,
-                "warnings": self.warnings,
-            }
-            (self.dir / MANIFEST).write_text(json.dumps(manifest, indent=2, default=str) + "\n")
+            try:
+                self._write_manifest()
+            except BaseException as failed:  # e.g. SIGTERM while writing: the folder must still go
+                self._stack.__exit__(type(failed), failed, failed.__traceback__)
+                raise
         return bool(self._stack.__exit__(exc_type, exc, tb))
+
+    def _write_manifest(self) -> None:
+        """The full warning list into warnings.txt, then manifest.json (last: it marks the folder done)."""
+        self.timings_s.setdefault("total", round(time.perf_counter() - self._t0, 3))
+        if self.warnings:
+            (self.dir / WARNINGS_FILE).write_text("".join(f"{w}\n" for w in self.warnings))
+        manifest = {
+            "stage": self.stage,
+            "semmap_version": __version__,
+            "config": self.config,
+            "config_fingerprint": self._config_fp,
+            "inputs": [str(p.absolute()) for p in self.inputs],
+            "input_fingerprint": self._input_fp,
+            "started": self._started,
+            "finished": datetime.now(UTC).isoformat(timespec="seconds"),
+            "counts": self.counts,
+            "timings_s": self.timings_s,
+            "warnings": self.warnings[:SHOWN_WARNINGS],
+            "warnings_total": len(self.warnings),
+            "warnings_file": WARNINGS_FILE if self.warnings else None,
+        }
+        (self.dir / MANIFEST).write_text(json.dumps(manifest, indent=2, default=str) + "\n")

@@ -13,6 +13,12 @@ from typing import Any, Protocol
 
 log = logging.getLogger("semmap")
 
+# A terminal, a --json summary and a manifest show this many warnings; the rest are only counted there,
+# and the full list goes to the stage folder's WARNINGS_FILE (a scan with thousands of broken frames
+# must not print thousands of lines).
+SHOWN_WARNINGS = 20
+WARNINGS_FILE = "warnings.txt"
+
 
 class Progress(Protocol):
     """Progress reporting for long frame loops."""
@@ -49,6 +55,14 @@ class StageResult:
     timings_s: dict[str, float] = field(default_factory=dict)
     skipped: bool = False
     warnings: list[str] = field(default_factory=list)
+    warnings_total: int | None = None
+    warnings_file: Path | None = None
+
+    @property
+    def total_warnings(self) -> int:
+        """All the warnings of the run: `warnings` holds every one of a fresh run, but only the first
+        SHOWN_WARNINGS of one read back from a manifest, whose total is `warnings_total`."""
+        return len(self.warnings) if self.warnings_total is None else self.warnings_total
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -57,5 +71,7 @@ class StageResult:
             "counts": self.counts,
             "timings_s": self.timings_s,
             "skipped": self.skipped,
-            "warnings": self.warnings,
+            "warnings": self.warnings[:SHOWN_WARNINGS],
+            "warnings_total": self.total_warnings,
+            "warnings_file": None if self.warnings_file is None else str(self.warnings_file),
         }

@@ -72,6 +72,8 @@ def test_manifest_records_the_run(tmp_path: Path, inputs: Path) -> None:
         "counts",
         "timings_s",
         "warnings",
+        "warnings_total",
+        "warnings_file",
     }
     assert m["stage"] == "floorplan"
     assert m["semmap_version"] == __version__
@@ -83,6 +85,8 @@ def test_manifest_records_the_run(tmp_path: Path, inputs: Path) -> None:
     assert m["counts"] == {"walls": 12}
     assert m["timings_s"]["total"] >= 0
     assert m["warnings"] == ["frame 3 skipped"]
+    assert m["warnings_total"] == 1 and m["warnings_file"] == "warnings.txt"
+    assert (stage_dir / "warnings.txt").read_text() == "frame 3 skipped\n"
     assert _leftovers(out) == []
     assert read_manifest(stage_dir) == m
 
