@@ -191,7 +191,7 @@ def swap_in(staging: Path, root: Path) -> None:
     """Move the new masks/, detections.parquet and scan.json over the scan's, with Ctrl-C held off for
     the four renames so the three are never left out of step."""
     old = root / f".{MASKS}.old-{uuid.uuid4().hex[:8]}"
-    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         if (root / MASKS).exists() or (root / MASKS).is_symlink():
             (root / MASKS).rename(old)

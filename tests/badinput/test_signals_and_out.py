@@ -92,9 +92,7 @@ def test_sigkill_leftovers_are_removed_by_the_next_run(scan: Path, tmp_path: Pat
         d.mkdir()
     result = run_cli("floorplan", scan, out, "-q")
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["floorplan", *(d.name for d in kept), other.name]
-    )
+    assert sorted(p.name for p in out.iterdir()) == sorted(["floorplan", *(d.name for d in kept), other.name])
     assert read_manifest(out / "floorplan") is not None
 
 
