@@ -11,12 +11,12 @@ import threading
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from types import FrameType
 from typing import Any
 
 import click
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -59,7 +59,7 @@ class Ui:
         count the warnings that no stage summary has accounted for."""
         for bar in self._bars:
             bar.finish()
-        self._summarize_warnings(None, 0)
+        self._summarize_warnings()
 
     def warn(self, message: str, console: Console | None = None) -> None:
         """`warning: MESSAGE` on stderr (on `console`, a progress bar's, while one is drawn). Past the
@@ -68,16 +68,16 @@ class Ui:
         if self._warnings > SHOWN_WARNINGS:
             self._unshown += 1
         elif not self.quiet:
-            (console or self.err).print(f"[yellow]warning:[/] {message}", markup=True)
+            (console or self.err).print(f"[yellow]warning:[/] {escape(message)}", markup=True)
 
-    def _summarize_warnings(self, file: Path | None, total: int) -> None:
-        """One line for the warnings not shown, pointing at the file that holds them all."""
+    def _summarize_warnings(self, result: StageResult | None = None) -> None:
+        """One line for the warnings not shown, pointing at the stage's file that holds them all."""
         if self._unshown and not self.quiet:
-            if file is not None:
-                where = f"all {total} in {file}"
+            if result is not None and result.warnings_file is not None:
+                where = f"all {result.total_warnings} in {result.warnings_file}"
             else:
-                where = f"{self._warnings} in all; a stage's full list is its folder's warnings.txt"
-            self.err.print(f"[yellow]warning:[/] ... and {self._unshown} more ({where})", markup=True)
+                where = f"{self._warnings} in all; each stage's full list is its folder's warnings.txt"
+            self.err.print(f"[yellow]warning:[/] ... and {self._unshown} more ({escape(where)})", markup=True)
         self._unshown = 0
 
     def error(self, message: str) -> None:
@@ -97,7 +97,7 @@ class Ui:
     def stage_summary(self, title: str, result: StageResult, rows: list[tuple[str, Any]]) -> None:
         """A stage's summary table titled "TITLE → its output folder" (saying when it was up to date and
         skipped), then with --json the stage's result."""
-        self._summarize_warnings(result.warnings_file, result.total_warnings)
+        self._summarize_warnings(result)
         skipped = " (up to date, skipped)" if result.skipped else ""
         self.table(f"{title} → {result.out_dir}{skipped}", rows)
         self.print_json(result.to_json())

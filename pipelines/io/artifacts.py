@@ -54,7 +54,7 @@ def _input_files(root: Path) -> list[Path]:
     SCAN`, `semmap eval TASK SCAN GT`): the top-level `eval/` report folder and every sub-folder that
     holds a stage manifest. Without this, a stage writing into its own input would never be up to date."""
     files = []
-    for d, dirs, names in os.walk(root, followlinks=True):
+    for d, dirs, names in os.walk(root):  # like rglob: symlinked folders are not entered
         here = Path(d)
         dirs[:] = [
             n
