@@ -75,8 +75,8 @@ class Ui:
         if self._unshown and not self.quiet:
             if result is not None and result.warnings_file is not None:
                 where = f"all {result.total_warnings} in {result.warnings_file}"
-            else:
-                where = f"{self._warnings} in all; each stage's full list is its folder's warnings.txt"
+            else:  # not a stage's (an import's), or several stages' (`semmap run`): each has its own file
+                where = f"{self._warnings} in all"
             self.err.print(f"[yellow]warning:[/] ... and {self._unshown} more ({escape(where)})", markup=True)
         self._unshown = 0
 

@@ -66,7 +66,7 @@ def run_dask(
     """The scans as dask tasks, on `scheduler` (tcp://HOST:8786) or a LocalCluster of `workers`."""
     from distributed import Client, LocalCluster, as_completed
 
-    from pipelines.runner.worker_signals import DefaultSigterm
+    from pipelines.runner.worker_signals import RestoreSigterm
 
     if scheduler is None:
         cluster = LocalCluster(
@@ -86,7 +86,7 @@ def run_dask(
     tag = uuid.uuid4().hex[:8]
     topic = f"semmap-batch-{tag}"
     try:
-        client.register_plugin(DefaultSigterm())
+        client.register_plugin(RestoreSigterm())
         client.subscribe_topic(topic, lambda event: notify(*event[1]))
         futures = {
             client.submit(

@@ -20,7 +20,7 @@ from pipelines.runner.pipeline_file import Pipeline
 from pipelines.runner.stages import EVAL_DIR
 
 # Hidden work folders of atomic writes (pipelines/io/atomic.py, the detect stage's staging and swap).
-_STALE = re.compile(r"^\..+\.(tmp-\d+-[0-9a-f]{8}|old-[0-9a-f]{8})$")
+_STALE = re.compile(r"^\..+\.(tmp|old)-(\d+-)?[0-9a-f]{8}$")
 RUN_STAGE = "run"  # the history's stage name for what concerns the whole scan (failed, time_s)
 
 Notify = Callable[[str, str, str], None]  # (scan, stage, state: running | done | skipped)

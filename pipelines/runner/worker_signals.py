@@ -1,9 +1,11 @@
-"""SIGTERM on dask workers: end the process silently, never with a C stack trace.
+"""SIGTERM on dask workers: no C stack trace.
 
-Importing pycolmap installs glog's failure handler, which answers SIGTERM with a native stack dump. A
-job queue or container runtime stopping a batch sends SIGTERM to every process of the job, workers
-included; with the default action back, a worker just ends, and the temporary folder of the stage it
-was writing is removed by the next run of that stage (pipelines/io/atomic.py).
+Importing pycolmap installs glog's failure handler, which answers SIGTERM with a native stack dump and
+replaces the worker's own handling of it. A job queue or container runtime stopping a batch sends
+SIGTERM to every process of the job, workers included. With the handler Python knew of put back (the
+default action in a LocalCluster's worker, which then just ends; the graceful shutdown of a `dask
+worker` process), the temporary folder of a stage a worker was writing is left, hidden, and removed by
+the next run of that stage (pipelines/io/atomic.py).
 """
 
 from __future__ import annotations
@@ -14,12 +16,13 @@ from typing import Any
 from distributed.diagnostics.plugin import WorkerPlugin
 
 
-class DefaultSigterm(WorkerPlugin):
-    """Restores SIGTERM's default action on each worker (its setup runs in the worker's main thread)."""
+class RestoreSigterm(WorkerPlugin):
+    """Puts back, on each worker, the SIGTERM handler glog replaced (setup runs in the main thread)."""
 
-    name = "semmap-default-sigterm"
+    name = "semmap-restore-sigterm"
 
     def setup(self, worker: Any) -> None:
-        import pycolmap  # noqa: F401  glog installs its handler once, at the first import: reset after it
+        import pycolmap  # noqa: F401  glog installs its handler once, at the first import: restore after it
 
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        previous = signal.getsignal(signal.SIGTERM)  # Python's record, untouched by glog's sigaction
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
