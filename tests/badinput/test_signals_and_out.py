@@ -19,6 +19,7 @@ import pytest
 
 from pipelines.io.artifacts import read_manifest
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
+from tests.integration.runner_scans import write_batch
 
 SEMMAP = Path(sys.executable).parent / "semmap"
 
@@ -32,10 +33,15 @@ def scan(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-def _start(*args: str | Path) -> subprocess.Popen[str]:
-    """`semmap ARGS` in a child process (PYTHONPATH and the rest of the environment inherited)."""
+def _start(*args: str | Path, session: bool = False) -> subprocess.Popen[str]:
+    """`semmap ARGS` in a child process (PYTHONPATH and the rest of the environment inherited); with
+    `session`, in a process group of its own, as a job queue runs it."""
     return subprocess.Popen(
-        [str(SEMMAP), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [str(SEMMAP), *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=session,
     )
 
 
@@ -50,6 +56,21 @@ def _wait_for_tmp(proc: subprocess.Popen[str], parent: Path, timeout_s: float = 
         time.sleep(0.02)
     proc.kill()
     raise AssertionError(f"no temporary folder under {parent} after {timeout_s} s")
+
+
+def test_sigterm_to_a_whole_batch_job_prints_one_line_and_no_worker_stack(scan: Path, tmp_path: Path) -> None:
+    """A job queue stops a job by signalling all its processes: the dask workers as well (pycolmap's glog
+    would answer with a native stack dump); what they were writing goes with the next run."""
+    batch = write_batch(tmp_path, f'["{scan}"]', 'name = "t"\nstages = ["floorplan"]\n')
+    proc = _start("batch", batch, "--workers", "1", session=True)
+    _wait_for_tmp(proc, tmp_path / "out" / scan.name)
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 143, (proc.returncode, stderr)
+    assert stderr.splitlines() == ["error: terminated; nothing was written"], stderr
+    rerun = run_cli("batch", batch, "--executor", "local", "-q")
+    assert rerun.exit_code == 0, rerun.output
+    assert [p for p in (tmp_path / "out").rglob(".*") if p.is_dir()] == []
 
 
 def _dead_pid() -> int:
