@@ -195,3 +195,18 @@ def test_error_in_block_keeps_the_previous_output(
     assert {p.name: p.read_bytes() for p in (out / "floorplan").iterdir()} == good
     assert _leftovers(out) == []
     assert _run(out, inputs).up_to_date, "the kept output is still recognized as up to date"
+
+
+def test_interrupted_while_writing_the_manifest_leaves_nothing(
+    tmp_path: Path, inputs: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A signal can land after the block, while the manifest is written: the folder must still go."""
+
+    def interrupted(*args: Any, **kwargs: Any) -> str:
+        raise KeyboardInterrupt
+
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt), StageOutput(out, "floorplan", CONFIG, inputs=[inputs]) as st:
+        (st.dir / "walls.txt").write_text("12 walls")
+        monkeypatch.setattr(artifacts.json, "dumps", interrupted)  # the manifest's, after the block
+    assert not out.exists()
