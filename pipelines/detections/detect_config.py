@@ -4,7 +4,7 @@ and the TUM office frames) and what it does, and the named presets. docs/detect.
 from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, NONZERO_SHARE, POSITIVE, SHARE, Param
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     # detector

@@ -7,7 +7,7 @@ benchmark's seeds 0–2 nor on real data; docs/refine-detections.md lists the sa
 from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, SHARE, Param
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     "direction": Param(

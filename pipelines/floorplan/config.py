@@ -4,7 +4,7 @@ what it does, and the named presets. docs/floorplan.md lists the same keys."""
 from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, SHARE, Param, Range
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 
 CONFIG: dict[str, Param] = {
     # wall pixels (issue item 1)

@@ -22,7 +22,7 @@ import pyarrow as pa
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import is_rigid
 from pipelines.errors import BadInputError, BrokenFrameError
-from pipelines.io.config import SHARE, Param
+from pipelines.io.frame_config import DEFAULT_MAX_SKIPPED_SHARE
 from pipelines.io.images import read_depth, read_rgb
 from pipelines.io.parallel import bounded_map, default_workers, keep_frame_memory
 from pipelines.io.parquet import read_table
@@ -43,18 +43,6 @@ log = logging.getLogger(__name__)
 SkipCallback = Callable[[BrokenFrameError], None]
 _REQUIRED_COLUMNS = ("frame", "timestamp", "rgb", "depth", "T_world_cam")
 _PATH_COLUMNS = ("rgb", "depth")
-
-DEFAULT_MAX_SKIPPED_SHARE = 0.5
-# The configuration every stage that reads frames includes in its ConfigSpec (`**READ_CONFIG`) and
-# passes to iter_frames.
-READ_CONFIG: dict[str, Param] = {
-    "max_skipped_share": Param(
-        DEFAULT_MAX_SKIPPED_SHARE,
-        "the stage fails (exit 2) when more than this share of the frames it reads are missing or broken,"
-        " instead of going on without them (1: never; 0: fail on the first broken frame, like --strict)",
-        bounds=SHARE,
-    ),
-}
 
 
 @dataclass

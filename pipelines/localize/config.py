@@ -4,7 +4,7 @@ work on the 7-Scenes kitchen) and named presets. docs/localize.md lists the same
 from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, NONZERO_SHARE, POSITIVE, SHARE, Param, Range
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 
 DETECTORS = ("sift", "orb", "akaze", "brisk")
 MATCHERS = ("nn", "ratio", "coplamatch")

@@ -9,7 +9,7 @@ image). The defaults were tuned on synthetic scans of seeds ≥ 10 (the benchmar
 from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, SHARE, Param, Range
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 
 BACKEND_BOXES = "boxes"
 BACKEND_VOXELS = "voxels"  # Voxeland; its keys: pipelines/objects/voxels/config.py

@@ -11,7 +11,7 @@ import pytest
 from pipelines.detections import detect_config, refine_config
 from pipelines.floorplan import config as floorplan_config
 from pipelines.io.config import ConfigSpec, resolve_config
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 from pipelines.localize import config as localize_config
 from pipelines.objects import config as objects_config
 from pipelines.objects.voxels import config as voxels_config

@@ -6,7 +6,7 @@ docs/voxels.md lists the same keys. Lengths in metres; pixel strides at the scan
 from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, SHARE, Param, Range
-from pipelines.io.scan_reader import READ_CONFIG
+from pipelines.io.frame_config import READ_CONFIG
 from pipelines.objects import config as shared
 
 VOXEL_SIZE_RANGE_M = (0.02, 0.10)
