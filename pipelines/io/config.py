@@ -72,8 +72,14 @@ def resolve_config(
     preset: str | None = None,
     config_file: str | Path | None = None,
     overrides: Sequence[str] = (),
+    values: Mapping[str, Any] | None = None,
+    values_source: str = "config",
 ) -> dict[str, Any]:
-    """The effective configuration of a stage."""
+    """The effective configuration of a stage.
+
+    `values` (typed values from the Python API, e.g. an evaluation's `config` dict) apply last, with the
+    same unknown-key, type and range errors, named after `values_source`; nothing is turned into a string.
+    """
     config = {k: p.default for k, p in spec.items()}
     presets = presets or {}
     if preset is not None:
@@ -94,6 +100,7 @@ def resolve_config(
         if not sep or not key.strip():
             raise ConfigError("--set", f"expected key=value, got {item!r}")
         _apply(config, spec, {key.strip(): parse_value(raw.strip())}, "--set")
+    _apply(config, spec, values or {}, values_source)
     return config
 
 
