@@ -160,9 +160,9 @@ def child_dense(scan: str, out: str) -> dict:
 
 
 def _evaluate(pred: Path, gt: Path) -> dict:
-    from eval.floorplan import evaluate, load_ground_truth, load_prediction
+    from eval.floorplan import evaluate
 
-    return evaluate(load_prediction(pred), load_ground_truth(gt))
+    return evaluate(pred, gt).metrics
 
 
 def _dense_f1(walls_json: Path, gt: Path) -> float:

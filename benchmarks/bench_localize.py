@@ -66,7 +66,7 @@ def _synth(tmp: Path) -> tuple[Path, Path]:
 def _rows(
     map_scan: Path, queries: Path, tmp: Path, map_sets: list[str], query_sets: list[str], adapted: bool
 ) -> dict:
-    from eval.localize import evaluate, load_prediction, load_truth
+    from eval.localize import load_prediction, load_truth, score
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
     from pipelines.localize import build, query
@@ -88,7 +88,7 @@ def _rows(
             ]
             out = tmp / name
             query.run(tmp / "map", q, out, resolve_config(QUERY_CONFIG, overrides=sets), force=True)
-            rep = evaluate(load_prediction(out), truth)
+            rep = score(load_prediction(out), truth)[0]
             rows[name] = {k: rep[k] for k in KEYS} | {"match_time_share": rep["match_time_share"]}
     for det, adapt in variants:  # CoplaMatch's added time over the ratio matcher, per query
         v = f"{det}.{'adapted' if adapt else 'literal'}"

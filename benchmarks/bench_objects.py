@@ -103,7 +103,7 @@ def _scores(pred: Path, gt: Path) -> dict:
     from eval.objects import evaluate
     from eval.report import flatten
 
-    return dict(flatten(evaluate(pred, gt)))
+    return dict(flatten(evaluate(pred, gt).metrics))
 
 
 def _mean(rows: list[dict], key: str) -> float | None:

@@ -64,7 +64,7 @@ def _semmap(*args: object) -> tuple[dict, float]:
 def _scores(pred: Path, gt: Path) -> dict:
     from eval.detections import evaluate
 
-    rep = evaluate(pred, gt)
+    rep = evaluate(pred, gt).metrics
     return {k: rep[k] for k in (*KEYS, "time_per_frame_s")}
 
 
@@ -174,7 +174,7 @@ def _tum(work: Path) -> dict:
     result = {}
     for mode, args in MODES.items():
         run = _refine(scan, work / f"out-tum-{mode}", *args)
-        rep = evaluate(work / f"out-tum-{mode}", scan)
+        rep = evaluate(work / f"out-tum-{mode}", scan).metrics
         source = rep["flips"]["source"]["rate"]
         same_rows = rep["flips"]["tracks_on_source_rows"]["rate"]
         result[mode] = {

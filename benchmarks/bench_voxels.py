@@ -80,7 +80,7 @@ def _scores(pred: Path, gt: Path) -> dict:
     from eval.objects import evaluate
     from eval.report import flatten
 
-    return dict(flatten(evaluate(pred, gt)))
+    return dict(flatten(evaluate(pred, gt).metrics))
 
 
 def _wrong_and_uncertainty(out: Path, scan: Path) -> tuple[list[bool], list[float]]:

@@ -19,7 +19,7 @@
   `label_flip_rate_source` takes the input scan's labels (via `source_det`) along the same tracks.
 - `time_per_frame_s`: the refine manifest's `timings_s.per_frame`, or scan.json `detections.time_per_frame_s`.
 
-Metrics that cannot be computed are None (null in report.json), never a made-up value.
+Metrics that cannot be computed are None (null in report.json), never a made-up value (eval/metrics.py).
 """
 
 from __future__ import annotations
@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from eval.report import write_report
-from pipelines.core.categorical import entropy
-from pipelines.errors import BadInputError, ConfigError
+from eval.metrics import average_precision, greedy_match, mean_entropy, prf
+from eval.report import Report, default_out
+from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST, read_manifest
-from pipelines.io.config import Param
+from pipelines.io.config import Param, resolve_config
 from pipelines.io.detections import NO_TRACK, THING, Detections, read_detections
 from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import DETECTIONS_PARQUET, GT_DIR, SCAN_JSON
@@ -46,7 +46,6 @@ REFINE_DIR = "detections"  # `semmap refine-detections SCAN OUT` writes OUT/dete
 OBJECT_VISIBILITY = f"{GT_DIR}/object_visibility.parquet"
 OBJECTS = f"{GT_DIR}/objects.parquet"
 VGA_AREA = 640.0 * 480.0
-RECALL_POINTS = np.linspace(0.0, 1.0, 101)  # COCO's recall thresholds
 
 CONFIG: dict[str, Param] = {
     "score_min": Param(
@@ -88,24 +87,6 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
-def greedy_match(iou: np.ndarray, ignore: np.ndarray, iou_min: float) -> np.ndarray:
-    """COCO's matching in one frame and class; rows of `iou` are detections by descending score.
-
-    Each detection in turn takes the still unmatched truth of highest IoU ≥ iou_min, a regular one
-    before an ignore region (`ignore`, per truth column). Returns the truth column per row, −1 when none.
-    """
-    match = np.full(iou.shape[0], -1)
-    free = np.ones(iou.shape[1], bool)
-    for d in range(iou.shape[0]):
-        ok = free & (iou[d] >= iou_min)
-        regular = ok & ~ignore
-        pick = regular if regular.any() else ok
-        if pick.any():
-            g = int(np.argmax(np.where(pick, iou[d], -1.0)))
-            match[d], free[g] = g, False
-    return match
-
-
 def _groups(keys: np.ndarray) -> dict[int, np.ndarray]:
     """Row indices per distinct key, rows in table order."""
     if not len(keys):
@@ -140,33 +121,6 @@ def match_all(
     return match
 
 
-def average_precision(scores: np.ndarray, tp: np.ndarray, n_gt: int) -> float | None:
-    """COCO AP of one class: 101-point interpolated precision over recall (None when n_gt is 0).
-
-    `scores` and `tp` are the class's scored detections (ignored ones left out) and whether each is a
-    true positive; precision is made monotone (the running maximum from high recall down).
-    """
-    if n_gt == 0:
-        return None
-    order = np.argsort(-np.asarray(scores), kind="mergesort")
-    hit = np.asarray(tp, bool)[order]
-    tps, fps = np.cumsum(hit), np.cumsum(~hit)
-    recall = tps / n_gt
-    precision = np.maximum.accumulate((tps / np.maximum(tps + fps, 1))[::-1])[::-1]
-    at = np.searchsorted(recall, RECALL_POINTS, side="left")
-    q = np.zeros(len(RECALL_POINTS))
-    q[at < len(precision)] = precision[at[at < len(precision)]]
-    return float(q.mean())
-
-
-def prf(tp: int, fp: int, fn: int) -> dict[str, float | None]:
-    """Precision, recall, F1; None where the denominator is 0 (nothing predicted, nothing to find)."""
-    p = tp / (tp + fp) if tp + fp else None
-    r = tp / (tp + fn) if tp + fn else None
-    f1 = None if p is None or r is None else (2 * p * r / (p + r) if p + r > 0 else 0.0)
-    return {"precision": p, "recall": r, "f1": f1}
-
-
 def label_flips(track: np.ndarray, frame: np.ndarray, label: np.ndarray) -> dict[str, Any]:
     """Label changes between consecutive observations (ordered by frame) of each track, and their rate."""
     track, frame, label = np.asarray(track), np.asarray(frame), np.asarray(label)
@@ -180,11 +134,6 @@ def label_flips(track: np.ndarray, frame: np.ndarray, label: np.ndarray) -> dict
         "flips": flips,
         "rate": flips / pairs if pairs else None,
     }
-
-
-def mean_entropy(probs: np.ndarray) -> float | None:
-    """Mean entropy (nats) of the rows' class distributions, None for no rows."""
-    return float(entropy(probs).mean()) if len(probs) else None
 
 
 # --- inputs --------------------------------------------------------------------------------------------
@@ -217,16 +166,6 @@ def _number(record: Any, key: str) -> float | None:
     """record[key] when it is a number (a timing that may be absent), else None."""
     value = record.get(key) if isinstance(record, dict) else None
     return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
-
-
-def resolve(config: dict[str, Any] | None) -> dict[str, Any]:
-    """CONFIG's defaults with `config` applied; unknown keys are a ConfigError listing the valid ones."""
-    cfg = {k: p.default for k, p in CONFIG.items()}
-    for key, value in (config or {}).items():
-        if key not in CONFIG:
-            raise ConfigError("config", f"unknown key {key!r} (valid keys: {', '.join(sorted(CONFIG))})")
-        cfg[key] = value
-    return cfg
 
 
 def _things(path: Path, n_labels: int) -> Detections:
@@ -462,14 +401,15 @@ def _rate(flips: dict | None) -> float | None:
     return None if flips is None else flips["rate"]
 
 
-def evaluate(pred: Path, gt_scan: Path, config: dict | None = None) -> dict:
-    """The whole report of PRED's thing detections against GT (keys: docs/eval-detections.md).
+def evaluate(pred: Path, gt_scan: Path, config: dict | None = None) -> Report:
+    """The whole report of PRED's thing detections against GT (keys: docs/eval-detections.md), to go
+    into SCAN/eval/detections/ for a scan, OUT/eval/detections/ for a refine output.
 
-    `config` overrides CONFIG's defaults. Raises BadInputError naming the file when PRED is not a scan
-    with detections or a refine output, when the two disagree (image size, labels, frames), or when GT
-    has no detection truth and PRED no tracks (nothing could be scored).
+    `config` sets keys of CONFIG (the others keep their defaults). Raises BadInputError naming the file
+    when PRED is not a scan with detections or a refine output, when the two disagree (image size,
+    labels, frames), or when GT has no detection truth and PRED no tracks (nothing could be scored).
     """
-    cfg = resolve(config)
+    cfg = resolve_config(CONFIG, values=config)
     truth_scan = Scan.open(gt_scan)
     prediction = load_prediction(pred, truth_scan)
     _check_frames(prediction, truth_scan)
@@ -509,17 +449,14 @@ def evaluate(pred: Path, gt_scan: Path, config: dict | None = None) -> dict:
         "gt": str(truth_scan.root),
         "config": cfg,
     }
-    return report
-
-
-def report_dir(report: dict) -> Path:
-    """Where a report goes: SCAN/eval/detections/ for a scan, OUT/eval/detections/ for a refine output."""
-    folder = Path(report["pred"]["path"]).parent
-    return (folder if report["pred"]["kind"] == "scan" else folder.parent) / "eval" / TASK
-
-
-def write(report: dict) -> dict:
-    """Write report.json and report.md (with the per-class table) into report_dir; returns the report
-    as written (non-finite numbers as None)."""
-    notes = f"Detections `{report['pred']['path']}` against the truth of `{report['gt']}`."
-    return write_report(report_dir(report), TASK, report, notes=notes, tables=("per_class",))
+    folder = prediction.path.parent
+    read = [prediction.path, truth_scan.root / OBJECT_VISIBILITY, truth_scan.root / OBJECTS]
+    return Report(
+        task=TASK,
+        metrics=report,
+        headline=HEADLINE_KEYS,
+        out=default_out(folder if prediction.kind == "scan" else folder.parent, TASK),
+        tables=("per_class",),
+        notes=f"Detections `{prediction.path}` against the truth of `{truth_scan.root}`.",
+        read=tuple(p for p in read if p.is_file()),
+    )

@@ -10,6 +10,9 @@
 - Thickness MAE over matched walls whose thickness was observed (both faces seen), azimuth and offset
   errors of matched walls, and the mean NEES of the walls' (φ, d) face estimates against the true face
   (χ²₂: expected 2).
+
+A metric with nothing to measure is None (eval/metrics.py): precision without predicted elements, recall
+without true ones, F1 when either is None, `iou_mean` without matches, the wall errors without matches.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from matplotlib.figure import Figure
 from scipy.optimize import linear_sum_assignment
 from shapely.geometry import Polygon
 
+from eval.metrics import mean_of, prf
+from eval.report import Report, default_out
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
@@ -36,6 +41,9 @@ CORNER_DIST_M = 0.2
 CORNER_ANGLE_DEG = 5.0
 NEES_DOF = 2
 GT_FLOORPLAN = "gt/floorplan.json"
+TASK = "floorplan"
+STAGE_DIR = "floorplan"  # `semmap floorplan SCAN OUT` writes OUT/floorplan/
+TABLES = ("walls.parquet", "openings.parquet", "rooms.parquet")
 # The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
 CONFIG: dict[str, Param] = {
     "max_angle_deg": Param(
@@ -122,12 +130,17 @@ def _read(path: Path, columns: list[str]) -> dict:
         raise BadInputError(path, f"unreadable floor plan table ({str(exc).splitlines()[0]})") from None
 
 
+def prediction_dir(pred: Path) -> Path:
+    """The floorplan stage folder of PRED: PRED/floorplan when it holds the tables, else PRED."""
+    pred = Path(pred)
+    return pred / STAGE_DIR if (pred / STAGE_DIR / TABLES[0]).exists() else pred
+
+
 def load_prediction(pred: Path) -> Plan:
     """walls/openings/rooms.parquet of a floorplan stage folder (PRED or PRED/floorplan)."""
-    pred = Path(pred)
-    d = pred / "floorplan" if (pred / "floorplan" / "walls.parquet").exists() else pred
+    d = prediction_dir(pred)
     w = _read(
-        d / "walls.parquet",
+        d / TABLES[0],
         ["start", "end", "z_min", "z_max", "thickness_m", "thickness_observed", "pps", "pps_cov"],
     )
     walls = [
@@ -143,11 +156,11 @@ def load_prediction(pred: Path) -> Plan:
         )
         for s, e, z0, z1, t, ob, p, c in zip(*w.values(), strict=True)
     ]
-    o = _read(d / "openings.parquet", ["start", "end", "z_min", "z_max", "kind"])
+    o = _read(d / TABLES[1], ["start", "end", "z_min", "z_max", "kind"])
     openings = [
         Quad(np.asarray(s), np.asarray(e), z0, z1, k) for s, e, z0, z1, k in zip(*o.values(), strict=True)
     ]
-    r = _read(d / "rooms.parquet", ["polygon"])
+    r = _read(d / TABLES[2], ["polygon"])
     return Plan(walls, openings, [np.asarray(p, float) for p in r["polygon"]])
 
 
@@ -192,11 +205,9 @@ def match_quads(
     return [(int(i), int(j), float(iou[i, j])) for i, j in zip(rows, cols, strict=True) if iou[i, j] > 0]
 
 
-def prf(tp: int, n_pred: int, n_gt: int) -> dict[str, float]:
-    """Precision, recall, F1 (a metric with nothing to find and nothing found is 1)."""
-    p = tp / n_pred if n_pred else float(n_gt == 0)
-    r = tp / n_gt if n_gt else float(n_pred == 0)
-    return {"precision": p, "recall": r, "f1": 2 * p * r / (p + r) if p + r > 0 else 0.0}
+def counts_prf(tp: int, n_pred: int, n_gt: int) -> dict[str, float | None]:
+    """metrics.prf of `tp` matches among n_pred predicted and n_gt true elements."""
+    return prf(tp, n_pred - tp, n_gt - tp)
 
 
 def quad_metrics(
@@ -207,11 +218,11 @@ def quad_metrics(
     out: dict = {
         "n_pred": len(pred),
         "n_gt": len(gt),
-        "iou_mean": float(np.mean([m[2] for m in matches])) if matches else 0.0,
+        "iou_mean": mean_of([m[2] for m in matches]),
     }
     for thr in IOU_THRESHOLDS:
         tag = f"{round(thr * 100):d}"
-        s = prf(sum(m[2] >= thr for m in matches), len(pred), len(gt))
+        s = counts_prf(sum(m[2] >= thr for m in matches), len(pred), len(gt))
         out.update({f"precision_{tag}": s["precision"], f"recall_{tag}": s["recall"], f"f1_{tag}": s["f1"]})
     return out, matches
 
@@ -256,13 +267,13 @@ def room_metrics(
     rooms = {
         "n_pred": len(P),
         "n_gt": len(G),
-        **prf(len(matches), len(P), len(G)),
-        "iou_mean": float(np.mean([iou[i, j] for i, j in matches])) if matches else 0.0,
+        **counts_prf(len(matches), len(P), len(G)),
+        "iou_mean": mean_of([iou[i, j] for i, j in matches]),
     }
     return {
         "rooms": rooms,
-        "corners": {"n_pred": n_pc, "n_gt": n_gc, **prf(corner_tp, n_pc, n_gc)},
-        "angles": prf(angle_tp, n_pc, n_gc),
+        "corners": {"n_pred": n_pc, "n_gt": n_gc, **counts_prf(corner_tp, n_pc, n_gc)},
+        "angles": counts_prf(angle_tp, n_pc, n_gc),
     }
 
 
@@ -292,27 +303,25 @@ def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, 
             if np.linalg.det(S) > 0:
                 nees.append(float(delta @ np.linalg.solve(S, delta)))
 
-    def mean(x: list) -> float:
-        return float(np.mean(x)) if x else float("nan")
-
+    nees_mean = mean_of(nees)
     return {
-        "thickness_mae_m": mean(th_obs),
-        "thickness_mae_all_m": mean(th_all),
-        "thickness_observed_fraction": len(th_obs) / len(th_all) if th_all else float("nan"),
-        "azimuth_error_deg": mean(az),
-        "offset_error_m": mean(off),
-        "nees_mean": mean(nees),
-        "nees_median": float(np.median(nees)) if nees else float("nan"),
+        "thickness_mae_m": mean_of(th_obs),
+        "thickness_mae_all_m": mean_of(th_all),
+        "thickness_observed_fraction": len(th_obs) / len(th_all) if th_all else None,
+        "azimuth_error_deg": mean_of(az),
+        "offset_error_m": mean_of(off),
+        "nees_mean": nees_mean,
+        "nees_median": float(np.median(nees)) if nees else None,
         "nees_expected": float(NEES_DOF),
-        "nees_ratio": mean(nees) / NEES_DOF,
+        "nees_ratio": None if nees_mean is None else nees_mean / NEES_DOF,
         "nees_count": len(nees),
     }
 
 
-def evaluate(pred: Plan, gt: Plan, config: dict | None = None) -> dict:
-    """The whole report (keys documented in docs/floorplan.md); `config`: the keys of CONFIG (default:
-    their defaults)."""
-    c = config or resolve_config(CONFIG)
+def score(pred: Plan, gt: Plan, config: dict) -> dict:
+    """The metrics of a predicted plan against the true one (keys documented in docs/floorplan.md);
+    `config`: the resolved keys of CONFIG."""
+    c = config
     quads = {"max_angle_deg": c["max_angle_deg"], "max_dist_m": c["max_dist_m"]}
     walls, matches = quad_metrics(pred.walls, gt.walls, **quads)
     report: dict = {"walls": walls}
@@ -325,6 +334,24 @@ def evaluate(pred: Plan, gt: Plan, config: dict | None = None) -> dict:
     )
     report.update(wall_errors(pred.walls, gt.walls, [m for m in matches if m[2] >= IOU_THRESHOLDS[0]]))
     return report
+
+
+def evaluate(pred: Path, gt: Path, config: dict | None = None) -> Report:
+    """PRED's floor plan (a `semmap floorplan` output: OUT or OUT/floorplan) against GT/gt/floorplan.json;
+    `config` sets keys of CONFIG (the others keep their defaults). The report goes to OUT/eval/floorplan."""
+    cfg = resolve_config(CONFIG, values=config)
+    folder = prediction_dir(pred)
+    plan, truth = load_prediction(folder), load_ground_truth(gt)
+    root = folder.parent if folder.name == STAGE_DIR else folder
+    return Report(
+        task=TASK,
+        metrics=score(plan, truth, cfg),
+        headline=HEADLINE_KEYS,
+        out=default_out(root, TASK),
+        figures={"overlay": lambda: plot_overlay(plan, truth)},
+        notes=f"Prediction `{pred}` against ground truth `{gt}`.",
+        read=(*(folder / t for t in TABLES), Path(gt) / GT_FLOORPLAN),
+    )
 
 
 _GT_ROOM, _GT_WALL, _GT_DOOR, _GT_WINDOW = "#eeeeee", "#999999", "#f5c08a", "#a9c8ff"

@@ -18,11 +18,13 @@ import numpy as np
 import pyarrow.parquet as pq
 from matplotlib.figure import Figure
 
-from eval.report import write_report
+from eval.report import Report, default_out
 from pipelines.core.se3 import project_to_so3
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
+from pipelines.io.config import resolve_config
 
+TASK = "localize"
 STAGE_DIR, POSES = "localize", "poses.parquet"
 TRAJECTORY, FRAMES = Path("gt") / "trajectory.parquet", Path("frames.parquet")
 # (translation m, rotation deg, key)
@@ -73,9 +75,14 @@ def load_prediction(pred: Path) -> dict[str, np.ndarray]:
     }
 
 
+def truth_path(gt: Path) -> Path:
+    """The table of the true poses: GT/gt/trajectory.parquet when present, else GT/frames.parquet."""
+    return gt / TRAJECTORY if (gt / TRAJECTORY).is_file() else gt / FRAMES
+
+
 def load_truth(gt: Path) -> dict[int, np.ndarray]:
     """frame id → true T_world_cam."""
-    path = gt / TRAJECTORY if (gt / TRAJECTORY).is_file() else gt / FRAMES
+    path = truth_path(gt)
     if not path.is_file():
         raise BadInputError(gt / FRAMES, "missing (GT must be a scan folder)")
     try:
@@ -102,8 +109,9 @@ def pose_errors(T_pred: np.ndarray, T_gt: np.ndarray) -> tuple[np.ndarray, np.nd
     return np.where(bad, np.inf, dt), np.where(bad, np.inf, dr)
 
 
-def evaluate(pred: dict[str, np.ndarray], truth: dict[int, np.ndarray]) -> dict:
-    """The report (see the module docstring)."""
+def score(pred: dict[str, np.ndarray], truth: dict[int, np.ndarray]) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The metrics (see the module docstring), and the translation and rotation error of each query that
+    has a true pose (inf: not localized)."""
     has_gt = np.array([int(f) in truth for f in pred["frame"]], bool)
     n = int(has_gt.sum())
     T_pred = pred["T"][has_gt]
@@ -128,8 +136,7 @@ def evaluate(pred: dict[str, np.ndarray], truth: dict[int, np.ndarray]) -> dict:
         "match_time_median_s": _median(match), "match_time_p90_s": _quantile(match, 0.9),
         "match_time_share": _ratio(match.sum(), total.sum()),
     })  # fmt: skip
-    report["_errors"] = (dt, dr)
-    return report
+    return report, dt, dr
 
 
 def _ratio(a: float, b: float) -> float:
@@ -172,14 +179,20 @@ def plot_cumulative(dt: np.ndarray, dr: np.ndarray) -> Figure:
     return fig
 
 
-def run(pred: Path, gt: Path) -> tuple[dict, Path]:
-    """Evaluate and write report.json, report.md and cumulative_errors.png into PRED/eval/localize/."""
-    report = evaluate(load_prediction(pred), load_truth(gt))
-    dt, dr = report.pop("_errors")
-    root = prediction_dir(pred).parent
-    out = root / "eval" / "localize"
-    clean = write_report(
-        out, "localize", report, {"cumulative_errors": plot_cumulative(dt, dr)},
+def evaluate(pred: Path, gt: Path, config: dict | None = None) -> Report:
+    """PRED's query poses (a `semmap localize query` output: OUT or OUT/localize) against the poses of the
+    query scan GT, to go into OUT/eval/localize/. No configuration: the thresholds name the report keys
+    (`config` must be empty)."""
+    resolve_config({}, values=config)
+    folder = prediction_dir(Path(pred))
+    report, dt, dr = score(load_prediction(pred), load_truth(Path(gt)))
+    return Report(
+        task=TASK,
+        metrics=report,
+        headline=HEADLINE_KEYS,
+        out=default_out(folder.parent, TASK),
+        matches={"t_error_m": dt, "r_error_deg": dr},
+        figures={"cumulative_errors": lambda: plot_cumulative(dt, dr)},
         notes=f"Prediction `{pred}` against the poses of `{gt}`; not-localized queries count as failures.",
-    )  # fmt: skip
-    return clean, out
+        read=(folder / POSES, truth_path(Path(gt))),
+    )

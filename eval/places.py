@@ -11,17 +11,25 @@ in one place. Metrics (keys in docs/places.md):
   the visit ends — negative when the place was already right before the robot came in (seen through a
   door); a visit that never gets there counts as infinite (reported as null when that is the median);
   `never_correct` is the share of those first visits.
+
+The traces come from the place-categorization simulator, which is the method under test: eval/ does not
+run it (it imports no method package). `pipelines/runner/places_eval.py` runs the simulation and hands
+its traces to `evaluate`; the CLI and the runner call that one function.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from eval.report import Report, default_out
 from pipelines.draw import Key, legend
 
+TASK = "places"
 Trace = Mapping[str, np.ndarray]
 HEADLINE = ("final_accuracy", "mean_accuracy", "time_to_correct_s", "distance_to_correct_m")
 
@@ -79,9 +87,19 @@ def policy_metrics(trace: Trace) -> dict[str, float]:
     }
 
 
-def evaluate(traces: Mapping[str, Trace]) -> dict:
-    """The report: one section of metrics per policy."""
-    return {name: policy_metrics(tr) for name, tr in traces.items()}
+def evaluate(traces: Mapping[str, Trace], gt: Path, config: Mapping[str, Any]) -> Report:
+    """The report of each policy's trace (one section of metrics per policy), to go into
+    SCAN/eval/places/; `gt` is the simulated scan and `config` the simulation's (named in the notes)."""
+    return Report(
+        task=TASK,
+        metrics={name: policy_metrics(tr) for name, tr in traces.items()},
+        headline=tuple(f"{p}.{k}" for p in traces for k in HEADLINE),
+        out=default_out(Path(gt), TASK),
+        matches=dict(traces),
+        figures={"timeline": lambda: plot(traces)},
+        notes=f"Simulation on `{gt}`, knowledge base `{config['kb']}`, detector seed {config['seed']}.",
+        read=(Path(gt),),
+    )
 
 
 def accuracy_over_time(trace: Trace) -> tuple[np.ndarray, np.ndarray]:

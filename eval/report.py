@@ -1,19 +1,63 @@
-"""Writing an evaluation report into PRED/eval/TASK/: report.json, report.md and plots (generic: every
-`semmap eval` task uses it)."""
+"""One evaluation shape: every `semmap eval` task's `evaluate(pred, gt, config)` returns a Report, and
+`write(report, out)` puts report.json, report.md and the pictures into PRED/eval/TASK/ all or nothing.
+
+report.json is `Report.to_json()`: the metrics (nested, stable keys read by cron jobs and dashboards)
+with NaN and infinities as null; a metric with nothing to measure is None (eval/metrics.py), shown as
+"—" in report.md and the CLI's table.
+"""
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from matplotlib.figure import Figure
 
 from pipelines.draw import save
+from pipelines.io.atomic import atomic_directory
 
 REPORT_JSON, REPORT_MD = "report.json", "report.md"
+EVAL_DIR = "eval"
+
+
+@dataclass
+class Report:
+    """What one evaluation found: written by `write`, shown by the CLI and the runner.
+
+    `metrics` is the whole report.json body in its order; `tables` names its top-level keys that map row
+    names to rows of columns (a per-class table: report.md draws them apart); `headline` the dotted keys a
+    summary table shows; `matches` the per-item outcomes (for pictures and the Python API, not written);
+    `figures` the pictures, drawn only by `write` (name → a function making the figure); `read` the files
+    and folders it read; `out` where the report goes by default (PRED/eval/TASK, `default_out`).
+    """
+
+    task: str
+    metrics: dict[str, Any]
+    headline: tuple[str, ...]
+    out: Path
+    tables: tuple[str, ...] = ()
+    matches: Mapping[str, Any] = field(default_factory=dict)
+    figures: Mapping[str, Callable[[], Figure]] = field(default_factory=dict)
+    notes: str = ""
+    read: tuple[Path, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        """The report.json content: the metrics with non-finite numbers as None."""
+        return _clean(dict(self.metrics))
+
+    def flat(self) -> dict[str, Any]:
+        """Every metric under its dotted key ("walls.f1_50"), as in report.json."""
+        return dict(flatten(self.to_json()))
+
+
+def default_out(root: Path, task: str) -> Path:
+    """ROOT/eval/TASK, the one place rule: ROOT is the output folder holding the evaluated stage folder
+    (OUT for OUT/floorplan), or the scan for what a scan holds itself (its detections, a simulation)."""
+    return Path(root) / EVAL_DIR / task
 
 
 def flatten(report: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
@@ -53,35 +97,23 @@ def _table(name: str, rows: Mapping[str, Mapping[str, Any]]) -> list[str]:
     ]
 
 
-def write_report(
-    out_dir: Path,
-    task: str,
-    report: Mapping[str, Any],
-    figures: Mapping[str, Figure] = (),
-    notes: str = "",
-    tables: Sequence[str] = (),
-) -> dict[str, Any]:
-    """Write report.json (the report, NaN as null), report.md (a key/value table) and one PNG per figure;
-    returns the cleaned report.
-
-    `tables` names top-level keys whose value maps row names to rows of columns (a per-class table):
-    report.md draws them as tables of their own after the key/value table.
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    clean = _clean(dict(report))
-    (out_dir / REPORT_JSON).write_text(json.dumps(clean, indent=2) + "\n")
-    lines = [f"# {task} evaluation", ""]
-    if notes:
-        lines += [notes, ""]
+def write(report: Report, out: Path | None = None) -> dict[str, Any]:
+    """Write report.json, report.md (a key/value table, then each of `report.tables`) and one PNG per
+    figure into `out` (default `report.out`), all or nothing; returns the report as written."""
+    clean = report.to_json()
+    lines = [f"# {report.task} evaluation", ""]
+    if report.notes:
+        lines += [report.notes, ""]
     lines += ["| metric | value |", "|---|---|"]
-    lines += [
-        f"| `{k}` | {_fmt(v)} |" for k, v in flatten({k: v for k, v in clean.items() if k not in tables})
-    ]
-    for name in tables:
+    body = {k: v for k, v in clean.items() if k not in report.tables}
+    lines += [f"| `{k}` | {_fmt(v)} |" for k, v in flatten(body)]
+    for name in report.tables:
         lines += _table(name, clean.get(name) or {})
-    for name in figures:
+    for name in report.figures:
         lines += ["", f"![{name}]({name}.png)"]
-    (out_dir / REPORT_MD).write_text("\n".join(lines) + "\n")
-    for name, fig in dict(figures).items():
-        save(fig, out_dir / f"{name}.png", dpi=110)
+    with atomic_directory(out or report.out, overwrite=True) as tmp:
+        (tmp / REPORT_JSON).write_text(json.dumps(clean, indent=2) + "\n")
+        (tmp / REPORT_MD).write_text("\n".join(lines) + "\n")
+        for name, draw in report.figures.items():
+            save(draw(), tmp / f"{name}.png", dpi=110)
     return clean

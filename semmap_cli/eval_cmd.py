@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from pipelines.io.config import ConfigSpec, describe, resolve_config
 from semmap_cli.options import ReferenceCommand, config_options
 from semmap_cli.ui import Ui, command
+
+if TYPE_CHECKING:
+    from eval.report import Report
 
 
 def _keys(spec: Callable[[], ConfigSpec]) -> dict[str, Any]:
@@ -37,9 +40,9 @@ def _objects_config() -> ConfigSpec:
 
 
 def _places_config() -> ConfigSpec:
-    from pipelines.places import SIM_CONFIG
+    from pipelines.runner.places_eval import CONFIG
 
-    return SIM_CONFIG
+    return CONFIG
 
 
 @click.group("eval")
@@ -77,29 +80,10 @@ def eval_floorplan(
       semmap eval floorplan out/home3 example_data/home3 --json
       semmap eval floorplan out/home3 example_data/home3 --set max_dist_m=0.3
     """
-    from eval.floorplan import (
-        CONFIG,
-        HEADLINE_KEYS,
-        evaluate,
-        load_ground_truth,
-        load_prediction,
-        plot_overlay,
-    )
-    from eval.report import write_report
+    from eval import floorplan
 
-    config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
-    prediction, truth = load_prediction(pred), load_ground_truth(gt)
-    report = evaluate(prediction, truth, config)
-    root = pred.parent if pred.name == "floorplan" else pred
-    fig = plot_overlay(prediction, truth)
-    report = write_report(
-        root / "eval" / "floorplan",
-        "floorplan",
-        report,
-        {"overlay": fig},
-        notes=f"Prediction `{pred}` against ground truth `{gt}`.",
-    )
-    _show(ui, "floor plan", report, root / "eval" / "floorplan", HEADLINE_KEYS)
+    config = resolve_config(floorplan.CONFIG, config_file=config_file, overrides=overrides)
+    _write_and_show(ui, "floor plan", floorplan.evaluate(pred, gt, config))
 
 
 @eval_group.command("detections", **_keys(_detections_config))
@@ -128,9 +112,8 @@ def eval_detections(
     from eval import detections
 
     config = resolve_config(detections.CONFIG, config_file=config_file, overrides=overrides)
-    report = detections.write(detections.evaluate(pred, gt, config))
     counts = ("counts.tp", "counts.fp", "counts.fn", "counts.gt_ignored")
-    _show(ui, "detection", report, detections.report_dir(report), (*detections.HEADLINE_KEYS, *counts))
+    _write_and_show(ui, "detection", detections.evaluate(pred, gt, config), counts)
 
 
 @eval_group.command("objects", **_keys(_objects_config))
@@ -158,9 +141,8 @@ def eval_objects(pred: Path, gt: Path, config_file: Path | None, overrides: tupl
     from eval import objects
 
     config = resolve_config(objects.CONFIG, config_file=config_file, overrides=overrides)
-    report = objects.write(objects.run(pred, gt, config))
     counts = ("counts.map", "counts.gt", "counts.gt_ignored", "counts.duplicates")
-    _show(ui, "object map", report, objects.report_dir(report), (*objects.HEADLINE_KEYS, *counts))
+    _write_and_show(ui, "object map", objects.evaluate(pred, gt, config), counts)
 
 
 @eval_group.command("places", **_keys(_places_config))
@@ -179,23 +161,10 @@ def eval_places(scan: Path, config_file: Path | None, overrides: tuple[str, ...]
       semmap eval places example_data/home3 --json
       semmap eval places example_data/home3 --set kb='"open-vocabulary"' --set seed=2
     """
-    from eval import places as places_eval
-    from eval.report import write_report
-    from pipelines.places import SIM_CONFIG
-    from pipelines.places.simulate import simulate_policies
+    from pipelines.runner.places_eval import CONFIG, evaluate_places
 
-    config = resolve_config(SIM_CONFIG, config_file=config_file, overrides=overrides)
-    traces = simulate_policies(scan, config)
-    where = scan / "eval" / "places"
-    report = write_report(
-        where,
-        "places",
-        places_eval.evaluate(traces),
-        {"timeline": places_eval.plot(traces)},
-        notes=f"Simulation on `{scan}`, knowledge base `{config['kb']}`, detector seed {config['seed']}.",
-    )
-    keys = tuple(f"{p}.{k}" for p in traces for k in places_eval.HEADLINE)
-    _show(ui, "place categorization", report, where, keys)
+    config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
+    _write_and_show(ui, "place categorization", evaluate_places(scan, config))
 
 
 @eval_group.command("localize")
@@ -218,16 +187,17 @@ def eval_localize(pred: Path, gt: Path, ui: Ui) -> None:
           --set frame_stride=16 --set frame_offset=4
       semmap eval localize out/home3-q example_data/home3 --json
     """
-    from eval import localize as localize_eval
+    from eval import localize
 
-    report, where = localize_eval.run(pred, gt)
-    _show(ui, "localization", report, where, localize_eval.HEADLINE_KEYS)
+    _write_and_show(ui, "localization", localize.evaluate(pred, gt))
 
 
-def _show(ui: Ui, what: str, report: dict, where: Path, keys: tuple[str, ...]) -> None:
-    """The headline keys of a report as a table, and the whole report with --json."""
-    from eval.report import flatten
+def _write_and_show(ui: Ui, what: str, report: Report, extra: tuple[str, ...] = ()) -> None:
+    """Write the report into its PRED/eval/TASK/, show its headline (and `extra`) keys as a table and
+    the whole report with --json."""
+    from eval.report import flatten, write
 
-    flat = dict(flatten(report))
-    ui.table(f"{what} evaluation → {where}", [(k, flat.get(k)) for k in keys])
-    ui.print_json(report)
+    clean = write(report)
+    flat = dict(flatten(clean))
+    ui.table(f"{what} evaluation → {report.out}", [(k, flat.get(k)) for k in (*report.headline, *extra)])
+    ui.print_json(clean)

@@ -8,15 +8,14 @@ adapter writes through StageOutput, so an up-to-date stage is skipped and nothin
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from eval import detections as eval_detections
 from eval import floorplan as eval_floorplan
 from eval import objects as eval_objects
-from eval.report import write_report
+from eval.report import EVAL_DIR, write
 from pipelines.detections import detect_stage, refine_stage
 from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.artifacts import StageOutput
@@ -30,7 +29,6 @@ from pipelines.runner.context import RunContext
 
 Options = dict[str, Any]
 Config = dict[str, Any]
-EVAL_DIR = "eval"
 
 
 def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult:
@@ -84,48 +82,29 @@ def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResul
     return objects_stage.run(scan, ctx.out, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
-@contextmanager
-def _eval_output(ctx: RunContext, task: str, config: Config, pred: Path) -> Iterator[StageOutput]:
-    """OUT/eval/TASK/ as a stage folder: redone only when the prediction, the scan or the keys changed."""
+def _evaluation(ctx: RunContext, task: ModuleType, config: Config, pred: Path) -> StageResult:
+    """`task.evaluate` of `pred` against the working scan, written into OUT/eval/TASK/ as a stage folder:
+    redone only when the prediction, the scan or the keys changed."""
     inputs = list(dict.fromkeys([pred, ctx.scan_root]))
-    with StageOutput(ctx.out, f"{EVAL_DIR}/{task}", config, inputs=inputs, force=ctx.force) as st:
-        yield st
+    with StageOutput(ctx.out, f"{EVAL_DIR}/{task.TASK}", config, inputs=inputs, force=ctx.force) as st:
+        if not st.up_to_date:
+            write(task.evaluate(pred, ctx.scan_root, config), st.dir)
+    return st.result
 
 
 def run_eval_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """eval.floorplan of OUT/floorplan against the scan's gt/floorplan.json."""
-    pred = ctx.out / floorplan_stage.STAGE
-    with _eval_output(ctx, "floorplan", config, pred) as st:
-        if not st.up_to_date:
-            plan, truth = (
-                eval_floorplan.load_prediction(pred),
-                eval_floorplan.load_ground_truth(ctx.scan_root),
-            )
-            report = eval_floorplan.evaluate(plan, truth)
-            figures = {"overlay": eval_floorplan.plot_overlay(plan, truth)}
-            write_report(st.dir, "floorplan", report, figures, notes=f"Prediction `{pred}`.")
-    return st.result
+    return _evaluation(ctx, eval_floorplan, config, ctx.out / floorplan_stage.STAGE)
 
 
 def run_eval_detections(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """eval.detections of OUT/detections (when the pipeline refines) or of the scan's own detections."""
     refined = "refine-detections" in ctx.stages
-    pred = ctx.out / refine_stage.STAGE if refined else ctx.scan_root
-    with _eval_output(ctx, eval_detections.TASK, config, pred) as st:
-        if not st.up_to_date:
-            report = eval_detections.evaluate(pred, ctx.scan_root, config)
-            notes = f"Detections `{pred}` against the truth of `{ctx.scan_root}`."
-            write_report(st.dir, eval_detections.TASK, report, notes=notes, tables=("per_class",))
-    return st.result
+    return _evaluation(
+        ctx, eval_detections, config, ctx.out / refine_stage.STAGE if refined else ctx.scan_root
+    )
 
 
 def run_eval_objects(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """eval.objects of OUT/objects against the scan's gt/."""
-    pred = ctx.out / objects_stage.STAGE
-    with _eval_output(ctx, eval_objects.TASK, config, pred) as st:
-        if not st.up_to_date:
-            ev = eval_objects.run(pred, ctx.scan_root, config)
-            figures = {eval_objects.REPORT_FIGURE: eval_objects.plot_top_view(ev)}
-            notes = f"Object map `{pred}` against the truth of `{ctx.scan_root}`."
-            write_report(st.dir, eval_objects.TASK, ev.report, figures, notes=notes, tables=("per_class",))
-    return st.result
+    return _evaluation(ctx, eval_objects, config, ctx.out / objects_stage.STAGE)

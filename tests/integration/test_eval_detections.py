@@ -73,8 +73,8 @@ def _truth_detections(scan: Path) -> Detections:
 def test_clean_detector_is_near_perfect_and_harsh_clearly_worse(
     scans: dict[str, Path], tmp_path: Path
 ) -> None:
-    clean = evaluate(scans["clean"], scans["clean"])
-    harsh = evaluate(scans["harsh"], scans["harsh"])
+    clean = evaluate(scans["clean"], scans["clean"]).metrics
+    harsh = evaluate(scans["harsh"], scans["harsh"]).metrics
     assert clean["counts"]["gt"] == harsh["counts"]["gt"] > 30  # the same scene and truth
     assert clean["precision"] >= 0.95 and clean["recall"] >= 0.95 and clean["ap_50"] >= 0.95
     assert clean["label_flip_rate"] <= 0.05
@@ -97,7 +97,7 @@ def test_truth_derived_detections_find_every_counted_object(scans: dict[str, Pat
     meta = json.loads((scan / "scan.json").read_text())
     (scan / "scan.json").write_text(json.dumps({**meta, "detections": {"time_per_frame_s": 0.05}}))
     config = {"min_visible_area_px": 1500.0, "min_visible_fraction": 0.5}  # some views become ignored
-    r = evaluate(scan, scan, config)
+    r = evaluate(scan, scan, config).metrics
     assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["ap_50"] == pytest.approx(1.0)
     assert r["mean_entropy"] == pytest.approx(0.0, abs=1e-6) and r["label_flip_rate"] == 0.0
     # the ignored views, counted here from the files with the documented rule
@@ -130,15 +130,15 @@ def test_refine_output_with_and_without_truth(scans: dict[str, Path], tmp_path: 
     scan = scans["harsh"]
     out = _refine_output(scan, tmp_path / "out")
     for pred in (out, out / "detections"):
-        r = evaluate(pred, scan)
+        r = evaluate(pred, scan).metrics
         assert r["pred"]["kind"] == "refine" and r["time_per_frame_s"] == 0.0123
-        assert r["precision"] == evaluate(scan, scan)["precision"]  # the same rows
+        assert r["precision"] == evaluate(scan, scan).metrics["precision"]  # the same rows
         # same labels as the input along the same tracks
         assert r["label_flip_rate_source"] == r["label_flip_rate_tracks"] > 0
     # a scan without truth (real data): the PRED's tracks are all there is
     bare = _copy(scan, tmp_path / "bare")
     shutil.rmtree(bare / "gt")
-    r = evaluate(out, bare)
+    r = evaluate(out, bare).metrics
     assert r["precision"] is None and r["ap_50"] is None and r["per_class"] == {}
     assert r["flip_tracks"] == "pred" and r["label_flip_rate"] == r["label_flip_rate_tracks"] is not None
     assert r["mean_entropy"] is None and r["mean_entropy_all"] > 0

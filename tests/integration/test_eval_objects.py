@@ -88,7 +88,7 @@ def _shift(row: dict, fraction: float) -> dict:
 
 def test_true_map_scores_one(scene: Path, tmp_path: Path) -> None:
     scan = scene / "session1"
-    rep = evaluate(_write(tmp_path / "true", _truth_rows(scan)), scan)
+    rep = evaluate(_write(tmp_path / "true", _truth_rows(scan)), scan).metrics
     assert _counted(rep) >= 10 and rep["counts"]["gt_out_of_set"] > 0
     for key in ("ap_25", "ap_50", "f1_25", "f1_50", "precision_50", "recall_50"):
         assert rep["box"][key] == pytest.approx(1.0), key
@@ -103,10 +103,10 @@ def test_true_map_scores_one(scene: Path, tmp_path: Path) -> None:
 def test_duplicates_give_exactly_the_duplicated_share(scene: Path, tmp_path: Path) -> None:
     scan = scene / "session1"
     rows = _truth_rows(scan)
-    base = evaluate(_write(tmp_path / "true", rows), scan)
+    base = evaluate(_write(tmp_path / "true", rows), scan).metrics
     named = [r for r in rows if r["label"] != "other"]
     dups = [{**_shift(r, 0.1), "instance": 1000 + i, "score": 0.5} for i, r in enumerate(named[::3])]
-    rep = evaluate(_write(tmp_path / "dup", rows + dups), scan)
+    rep = evaluate(_write(tmp_path / "dup", rows + dups), scan).metrics
     assert rep["counts"]["duplicates"] == len(dups) and rep["counts"]["fragments"] == 0
     assert rep["duplicate_rate"] == pytest.approx(len(dups) / (len(rows) + len(dups)))
     # every duplicate scores below every true box: AP stays 1, precision drops by the duplicates
@@ -123,7 +123,7 @@ def test_shifted_boxes_have_their_known_iou(
 ) -> None:
     scan = scene / "session1"
     rows = [_shift(r, fraction) for r in _truth_rows(scan)]
-    rep = evaluate(_write(tmp_path / "shift", rows), scan)
+    rep = evaluate(_write(tmp_path / "shift", rows), scan).metrics
     iou = (1 - fraction) / (1 + fraction)
     assert rep["box"]["iou_mean_25"] == pytest.approx(iou, abs=0.02)
     assert rep["box"]["ap_25"] == 1.0
@@ -134,7 +134,7 @@ def test_shifted_boxes_have_their_known_iou(
 def test_relabelled_objects_lower_class_accuracy_by_their_share(scene: Path, tmp_path: Path) -> None:
     scan = scene / "session1"
     rows = _truth_rows(scan)
-    base = evaluate(_write(tmp_path / "true", rows), scan)
+    base = evaluate(_write(tmp_path / "true", rows), scan).metrics
     labels = json.loads((scan / "scan.json").read_text())["labels"]
     counted = [r for r in rows if r["label"] != "other" and base["per_class"][r["label"]]["gt"] > 0]
     wrong = {r["instance"] for r in counted[::4]}
@@ -142,7 +142,7 @@ def test_relabelled_objects_lower_class_accuracy_by_their_share(scene: Path, tmp
         {**r, "label": labels[(labels.index(r["label"]) + 1) % len(labels)]} if r["instance"] in wrong else r
         for r in rows
     ]
-    rep = evaluate(_write(tmp_path / "relabel", swap), scan)
+    rep = evaluate(_write(tmp_path / "relabel", swap), scan).metrics
     # objects of an ignored class can be relabelled too: count only the counted ones that changed
     assert rep["class_accuracy"] < 1.0
     assert rep["class_accuracy"] >= 1.0 - len(wrong) / _counted(base) - 1e-9
@@ -154,8 +154,8 @@ def test_score_min_drops_low_rows(scene: Path, tmp_path: Path) -> None:
     scan = scene / "session1"
     rows = [{**r, "score": 0.1 if i % 2 else 0.9} for i, r in enumerate(_truth_rows(scan))]
     out = _write(tmp_path / "low", rows)
-    assert evaluate(out, scan)["box"]["recall_50"] == 1.0
-    rep = evaluate(out, scan, {"score_min": 0.5})
+    assert evaluate(out, scan).metrics["box"]["recall_50"] == 1.0
+    rep = evaluate(out, scan, {"score_min": 0.5}).metrics
     assert rep["counts"]["map"] == (len(rows) + 1) // 2
     assert rep["box"]["recall_50"] < 0.8 and rep["box"]["precision_50"] == 1.0
 
@@ -171,7 +171,7 @@ def test_map_that_forgot_the_changes_handles_all(scene: Path, tmp_path: Path) ->
     s1, s2 = _truth_rows(scene / "session1"), _truth_rows(scene / "session2")
     gone = {c["instance"] for c in _changes(scene) if c["change"] in ("moved", "removed")}
     old = [{**r, "instance": 5000 + r["instance"], "status": "removed"} for r in s1 if r["instance"] in gone]
-    rep = evaluate(_write(tmp_path / "forgot", s2 + old), scene / "session2")
+    rep = evaluate(_write(tmp_path / "forgot", s2 + old), scene / "session2").metrics
     lt = rep["longterm"]
     assert lt["moved"] >= 1 and lt["removed"] >= 1
     assert lt["changed_handled"] == 1.0 and lt["false_removals"] == 0.0 and lt["stale"] == 0
@@ -184,7 +184,7 @@ def test_map_that_kept_everything_handles_none(scene: Path, tmp_path: Path) -> N
     s1, s2 = _truth_rows(scene / "session1"), _truth_rows(scene / "session2")
     changed = {c["instance"] for c in _changes(scene) if c["change"] in ("moved", "added")}
     new = [{**r, "instance": 5000 + r["instance"]} for r in s2 if r["instance"] in changed]
-    rep = evaluate(_write(tmp_path / "kept", s1 + new), scene / "session2")
+    rep = evaluate(_write(tmp_path / "kept", s1 + new), scene / "session2").metrics
     lt = rep["longterm"]
     assert lt["changed_handled"] == 0.0 and lt["stale"] >= lt["changed"]
     assert lt["false_removals"] == 0.0 and lt["moved_handled"] == 0.0
@@ -192,12 +192,12 @@ def test_map_that_kept_everything_handles_none(scene: Path, tmp_path: Path) -> N
 
 def test_false_removals_count_unchanged_objects_the_map_removed(scene: Path, tmp_path: Path) -> None:
     s2 = _truth_rows(scene / "session2")
-    base = evaluate(_write(tmp_path / "s2", s2), scene / "session2")
+    base = evaluate(_write(tmp_path / "s2", s2), scene / "session2").metrics
     changed = {c["instance"] for c in _changes(scene)}
     counted = {c for c, row in base["per_class"].items() if row["gt"] > 0}
     victims = [r["instance"] for r in s2 if r["instance"] not in changed and r["label"] in counted][:3]
     rows = [{**r, "status": "removed"} if r["instance"] in victims else r for r in s2]
-    lt = evaluate(_write(tmp_path / "victims", rows), scene / "session2")["longterm"]
+    lt = evaluate(_write(tmp_path / "victims", rows), scene / "session2").metrics["longterm"]
     unchanged = lt["unchanged"]
     # the victims' classes have counted truth, but a victim itself may be barely seen (not counted)
     assert 1 <= lt["falsely_removed"] <= len(victims)

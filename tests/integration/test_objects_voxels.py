@@ -102,7 +102,10 @@ def test_evidence_beats_hard_assignment_on_the_voxel_protocol(
     evidence keeps more of every object than the hard baseline (a voxel takes the last mask)."""
     out, _ = voxel_map
     invoke("objects", scan, tmp_path / "hard", "--backend", "voxels", "--preset", "hard")
-    ours, hard = evaluate(out.parent, scan)["point"], evaluate(tmp_path / "hard", scan)["point"]
+    ours, hard = (
+        evaluate(out.parent, scan).metrics["point"],
+        evaluate(tmp_path / "hard", scan).metrics["point"],
+    )
     assert ours["samples_assigned"] >= 2 * hard["samples_assigned"], (ours, hard)
     assert ours["samples_assigned"] > 0.2 * ours["object_samples"], ours
     assert ours["ap_25"] > hard["ap_25"], (ours, hard)

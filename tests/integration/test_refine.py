@@ -11,8 +11,9 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
-from eval.detections import evaluate, load_prediction, load_truth, match_all, resolve
+from eval.detections import CONFIG, evaluate, load_prediction, load_truth, match_all
 from pipelines.core.categorical import entropy
+from pipelines.io.config import resolve_config
 from pipelines.io.detections import NO_MASK, NO_TRACK, REFINE_COLUMNS, THING, read_detections
 from pipelines.io.scan_format import DETECTIONS_SCHEMA
 from pipelines.io.scan_reader import Scan
@@ -53,7 +54,7 @@ def test_refinement_raises_recall_and_lowers_entropy(scan: Path, refined: tuple[
     """Thresholds from the data: the gains must exceed two standard errors of the unrefined figures
     (binomial for recall; the spread of the input's entropies for the mean entropy)."""
     out, _ = refined
-    raw, ref = evaluate(scan, scan), evaluate(out, scan)
+    raw, ref = evaluate(scan, scan).metrics, evaluate(out, scan).metrics
     n_gt = raw["counts"]["gt"]
     se_recall = np.sqrt(raw["recall"] * (1 - raw["recall"]) / n_gt)
     assert ref["recall"] - raw["recall"] > 2 * se_recall, (raw["recall"], ref["recall"], se_recall)
@@ -126,7 +127,7 @@ def test_rerun_is_skipped_and_no_depth_preset_runs(scan: Path, refined: tuple[Pa
 def _views_found(pred: Path, gt: Path) -> np.ndarray:
     """For every counted truth view of `gt`, whether a scored detection of `pred` matches it (the class-aware
     matching of `semmap eval detections`)."""
-    cfg = resolve(None)
+    cfg = resolve_config(CONFIG)
     scan = Scan.open(gt)
     truth, k = load_truth(scan, cfg), len(scan.meta.labels)
     dets = load_prediction(pred, scan).dets
@@ -151,10 +152,10 @@ def test_forward_backward_beats_the_causal_filter_on_recall(
     √(b + c) of that difference; precision not lower by more than two binomial standard errors."""
     out, summary = refined
     fb, cz = _views_found(out, scan), _views_found(causal, scan)
-    assert np.isclose(fb.mean(), evaluate(out, scan)["recall"])  # the matching of the evaluation
+    assert np.isclose(fb.mean(), evaluate(out, scan).metrics["recall"])  # the matching of the evaluation
     b, c = int(np.sum(fb & ~cz)), int(np.sum(cz & ~fb))
     assert b - c > 2 * np.sqrt(b + c), (b, c, cz.mean(), fb.mean())
-    p_fb, p_cz = evaluate(out, scan), evaluate(causal, scan)
+    p_fb, p_cz = evaluate(out, scan).metrics, evaluate(causal, scan).metrics
     se_precision = np.sqrt(p_cz["precision"] * (1 - p_cz["precision"]) / p_cz["counts"]["scored"])
     assert p_fb["precision"] > p_cz["precision"] - 2 * se_precision, (p_cz["precision"], p_fb["precision"])
     c = summary["counts"]

@@ -11,14 +11,12 @@ from eval.detections import (
     CONFIG,
     Prediction,
     Truth,
-    average_precision,
     box_iou,
-    greedy_match,
     label_flips,
-    prf,
     score,
     track_flips,
 )
+from eval.metrics import average_precision, greedy_match, prf
 from pipelines.errors import BadInputError
 from pipelines.io.detections import NO_TRACK, Detections
 

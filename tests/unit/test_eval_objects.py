@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from eval.metrics import match_by_score
 from eval.objects import (
     NO_INSTANCE,
     POINT_IOUS,
@@ -14,11 +15,10 @@ from eval.objects import (
     TruthObjects,
     agnostic_level,
     box_level,
+    evaluate,
     longterm,
     mask_overlaps,
-    match_by_score,
     point_level,
-    resolve,
     sample_instances_in_boxes,
 )
 from pipelines.core.boxes3d import iou_matrix
@@ -323,12 +323,13 @@ def test_longterm_changes_the_session_never_saw_are_counted_apart() -> None:
     assert lt_all["unobservable"] == 0 and lt_all["changed_handled"] == 0.5
 
 
-def test_resolve_rejects_unknown_keys_and_choices() -> None:
-    assert resolve({"point_tie": "score"})["point_tie"] == "score"
+def test_config_rejects_unknown_keys_and_choices(tmp_path) -> None:
+    """evaluate's `config` goes through resolve_config: unknown keys and values off their choices fail
+    before anything is read."""
     with pytest.raises(ConfigError, match="unknown key 'iou'"):
-        resolve({"iou": 0.3})
+        evaluate(tmp_path, tmp_path, {"iou": 0.3})
     with pytest.raises(ConfigError, match="point_tie must be one of"):
-        resolve({"point_tie": "largest"})
+        evaluate(tmp_path, tmp_path, {"point_tie": "largest"})
 
 
 def test_empty_map_and_empty_truth_give_nulls_not_numbers() -> None:

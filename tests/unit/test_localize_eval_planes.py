@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
-from eval.localize import evaluate, pose_errors
+from eval.localize import pose_errors, score
 from pipelines.core.se3 import make_T, so3_exp
 from pipelines.localize.planes import segment_planes, wall_planes
 
@@ -23,7 +23,7 @@ def test_recalls_medians_and_failures() -> None:
     pred_T = np.concatenate([pred_T, np.full((2, 4, 4), np.nan)])  # two queries not localized
     frames = np.arange(8)
     truth = {int(f): np.eye(4) for f in frames[:7]}  # query 7 has no truth
-    report = evaluate(
+    report, _, _ = score(
         {"frame": frames, "localized": np.isfinite(pred_T).all(axis=(1, 2)), "T": pred_T,
          "time_s": np.full(8, 0.1), "time_match_s": np.full(8, 0.02)},
         truth,
