@@ -32,6 +32,7 @@ import numpy as np
 import pyarrow as pa
 
 from eval.report import write_report
+from pipelines.core.boxes2d import box_iou
 from pipelines.core.categorical import entropy
 from pipelines.errors import BadInputError, ConfigError
 from pipelines.io.artifacts import MANIFEST, read_manifest
@@ -72,20 +73,6 @@ HEADLINE_KEYS = (
 
 
 # --- metrics (pure) ------------------------------------------------------------------------------------
-
-
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU of every box of `a` (N, 4) with every box of `b` (M, 4), both x0, y0, x1, y1: (N, M)."""
-    a, b = np.asarray(a, float).reshape(-1, 4), np.asarray(b, float).reshape(-1, 4)
-    lo = np.maximum(a[:, None, :2], b[None, :, :2])
-    hi = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=2)
-
-    def area(x: np.ndarray) -> np.ndarray:
-        return np.prod(np.clip(x[:, 2:] - x[:, :2], 0.0, None), axis=1)
-
-    union = area(a)[:, None] + area(b)[None, :] - inter
-    return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
 def greedy_match(iou: np.ndarray, ignore: np.ndarray, iou_min: float) -> np.ndarray:

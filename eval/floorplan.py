@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 from scipy.optimize import linear_sum_assignment
 from shapely.geometry import Polygon
 
+from pipelines.core.plane_space import azimuth_difference
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
@@ -287,7 +288,7 @@ def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, 
             n_g = np.array([-g.direction[1], g.direction[0]])
             n_g = n_g if n_g @ n_face >= 0 else -n_g
             d_g = n_g @ g.start + g.thickness / 2
-            delta = np.array([np.angle(np.exp(1j * (p.pps[1] - np.arctan2(n_g[1], n_g[0])))), p.pps[2] - d_g])
+            delta = np.array([azimuth_difference(p.pps[1], np.arctan2(n_g[1], n_g[0])), p.pps[2] - d_g])
             S = p.pps_cov[1:, 1:]
             if np.linalg.det(S) > 0:
                 nees.append(float(delta @ np.linalg.solve(S, delta)))

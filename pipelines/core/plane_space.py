@@ -17,18 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipelines.core.angles import wrap_angle
 from pipelines.core.se3 import hat
 
-_TWO_PI = 2.0 * np.pi
-
-
 # --- circular azimuth -------------------------------------------------------------------------------
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped into (−π, π]."""
-    w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), _TWO_PI)
-    return np.where(w <= -np.pi, w + _TWO_PI, w)
 
 
 def azimuth_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:

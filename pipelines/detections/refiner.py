@@ -15,8 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipelines.core.boxes2d import box_iou
 from pipelines.core.camera import PinholeCamera
-from pipelines.detections.association import associate, box_iou, suppress
+from pipelines.detections.association import associate, suppress
 from pipelines.detections.propagation import (
     MaskCrop,
     motion_homography,

@@ -31,6 +31,7 @@ from pipelines.core.plane_space import (
     pps_mahalanobis_sq,
     pps_to_plane,
     world_pps_jacobians,
+    wrap_angle,
 )
 from pipelines.floorplan.patches import Patch
 
@@ -279,7 +280,7 @@ class WallMap:
         if face.closed is not None:
             est = _fuse2(face.closed, est)
         face.mean, face.cov = est[0].copy(), est[1].copy()
-        face.mean[1] = float(np.arctan2(np.sin(face.mean[1]), np.cos(face.mean[1])))
+        face.mean[1] = float(wrap_angle(face.mean[1]))
 
     def _fuse(self, face: WallFace, obs: Observation) -> None:
         if obs.time - face.window["start"] > self.config["pose_correlation_s"]:

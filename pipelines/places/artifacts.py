@@ -14,6 +14,7 @@ import shapely
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as MplPolygon
 
+from pipelines.core.categorical import entropy
 from pipelines.draw import Key, legend, place_labels, save
 from pipelines.places.geometry import Places
 
@@ -62,7 +63,7 @@ def write_places(path: Path, places: Places, categories: list[str], results: lis
             "area_m2": float(shapely.Polygon(poly).area),
             "category": categories[int(np.argmax(r.probs))] if evidence else None,
             "probability": float(r.probs.max()), "categories": categories, "probs": r.probs.tolist(),
-            "entropy": float(-(r.probs * np.log(np.clip(r.probs, 1e-12, None))).sum()),
+            "entropy": float(entropy(r.probs)),
             "objects": r.objects, "drivers": r.drivers,
         })  # fmt: skip
     pq.write_table(pa.Table.from_pylist(rows, schema=PLACES_SCHEMA), path)

@@ -11,11 +11,12 @@ import numpy as np
 import pyarrow as pa
 import shapely
 
+from pipelines.core.geometry2d import subtract_intervals
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST
 from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import SCAN_JSON
-from pipelines.places.geometry import Places, subtract_intervals
+from pipelines.places.geometry import Places
 
 FLOORPLAN, OBJECTS = "floorplan", "objects"
 ROOMS_PARQUET, WALLS_PARQUET, OPENINGS_PARQUET = "rooms.parquet", "walls.parquet", "openings.parquet"

@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import maximum_filter1d
 
+from pipelines.core.angles import wrap_angle
 from pipelines.core.categorical import entropy, normalize
-from pipelines.places.geometry import wrap_angle
 from pipelines.places.viewmodel import BEARING_BIN_DEG, ViewModel
 
 POLICIES = ("mdp", "fixed", "rotating", "explore")

@@ -24,11 +24,14 @@ from pathlib import Path
 import numpy as np
 from scipy.special import expit
 
+from pipelines.core.angles import wrap_angle
+from pipelines.core.categorical import entropy
+from pipelines.core.geometry2d import segments_cross, subtract_intervals
 from pipelines.errors import BadInputError
 from pipelines.io.scan_format import GT_DIR
 from pipelines.io.scan_reader import Scan
 from pipelines.places.categorize import PlaceFilter, label_rows
-from pipelines.places.geometry import Places, sight_blocked, subtract_intervals, wrap_angle
+from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
 from pipelines.places.path import RobotPath, load_path, without_stops
 from pipelines.places.schedule import run_schedule
@@ -113,7 +116,7 @@ class SimulatedDetector:
         d = np.linalg.norm(v, axis=1)
         idx = np.flatnonzero((d >= c["min_range_m"]) & (d <= c["camera_range_m"]))
         origin = np.repeat(w.path.xy[k][None], len(idx), 0)
-        idx = idx[~sight_blocked(origin, w.object_centre[idx], w.segments)]
+        idx = idx[~segments_cross(origin, w.object_centre[idx], w.segments)]
         half = np.arctan(np.max(w.object_size[idx, :2], axis=1) / 2 / d[idx])
         face = np.sqrt(np.max(w.object_size[idx, :2], axis=1) * w.object_size[idx, 2])
         size_deg = np.degrees(2 * np.arctan(face / 2 / d[idx]))
@@ -164,7 +167,7 @@ def simulate(world: World, config: dict, policy: str, kb_name: str | None = None
         here = model.step_place[k]
         if here >= 0:
             b = belief[here]
-            ent[k] = float(-(b * np.log(np.clip(b, 1e-12, None))).sum())
+            ent[k] = float(entropy(b))
             pred[k] = pred_all[k, here]
 
     pans, gains = run_schedule(policy, model, config, world.path.step_s, rows[:-1], filt.belief, on_view)

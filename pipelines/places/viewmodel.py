@@ -18,7 +18,9 @@ import numpy as np
 import shapely
 from scipy.special import expit
 
-from pipelines.places.geometry import Places, sight_blocked, wrap_angle
+from pipelines.core.angles import wrap_angle
+from pipelines.core.geometry2d import segments_cross
+from pipelines.places.geometry import Places
 
 BEARING_BIN_DEG = 5.0
 
@@ -68,7 +70,7 @@ class ViewModel:
             box = shapely.box(*(self.xy[k] - c["max_range_m"]), *(self.xy[k] + c["max_range_m"]))
             keep = shapely.intersects(shapely.linestrings(segments), box)
             near = near[
-                ~sight_blocked(np.repeat(self.xy[k][None], len(near), 0), self.cells[near], segments[keep])
+                ~segments_cross(np.repeat(self.xy[k][None], len(near), 0), self.cells[near], segments[keep])
             ]
         v = self.cells[near] - self.xy[k]
         bearing = wrap_angle(np.arctan2(v[:, 1], v[:, 0]) - self.heading[k])

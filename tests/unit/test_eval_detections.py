@@ -12,7 +12,6 @@ from eval.detections import (
     Prediction,
     Truth,
     average_precision,
-    box_iou,
     greedy_match,
     label_flips,
     prf,
@@ -62,15 +61,6 @@ def _truth(rows: list[tuple]) -> Truth:
 
 def _shift(box: list[int], dx: float) -> list[float]:
     return [box[0] + dx, box[1], box[2] + dx, box[3]]
-
-
-def test_box_iou_of_pixel_edge_boxes() -> None:
-    iou = box_iou(
-        np.array([[0, 0, 2, 2], [0, 0, 2, 2]]), np.array([[1, 1, 3, 3], [0, 0, 2, 2], [5, 5, 6, 6]])
-    )
-    assert iou == pytest.approx(np.array([[1 / 7, 1.0, 0.0], [1 / 7, 1.0, 0.0]]))
-    assert box_iou(np.zeros((0, 4)), np.array([A])).shape == (0, 1)
-    assert box_iou(np.array([[3, 3, 3, 3]]), np.array([[3, 3, 3, 3]]))[0, 0] == 0.0  # empty boxes
 
 
 def test_greedy_matching_takes_the_best_free_truth_and_prefers_regular_over_ignore() -> None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from eval.places import first_visit_settling, policy_metrics, settle_index, visits
 from pipelines.core.categorical import entropy
-from pipelines.places.geometry import Places, sight_blocked, subtract_intervals
+from pipelines.places.geometry import Places
 from pipelines.places.path import headings, resample
 from pipelines.places.planner import PanSpace, dp_values, information_gain
 
@@ -39,16 +39,6 @@ def test_information_gain_closed_form_and_bounds() -> None:
     assert abs(g[1]) < 1e-9  # nothing left to learn
     assert 0 < g[2] < g[0]
     assert np.all(information_gain(b, P, 0.5) <= g + 1e-12)  # a less telling object tells less
-
-
-def test_sight_blocked_by_walls_not_through_doors() -> None:
-    wall = subtract_intervals(
-        np.array([0.0, -2.0]), np.array([0.0, 2.0]), [(1.5, 2.5)]
-    )  # door at y ∈ [-0.5, 0.5]
-    assert len(wall) == 2
-    origins = np.array([[-1.0, 0.0], [-1.0, 1.5], [-1.0, 1.5], [1.0, 1.0]])
-    targets = np.array([[1.0, 0.0], [1.0, 1.5], [-0.5, 1.8], [2.0, 1.0]])
-    np.testing.assert_array_equal(sight_blocked(origins, targets, wall), [False, True, False, False])
 
 
 def test_places_locate_prefers_the_smaller_nested_place() -> None:

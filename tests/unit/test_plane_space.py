@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pipelines.core.angles import wrap_angle
 from pipelines.core.plane_space import (
     azimuth_difference,
     circular_mean,
@@ -30,7 +31,6 @@ from pipelines.core.plane_space import (
     transform_plane_jacobians,
     world_pps_from_camera_plane,
     world_pps_from_camera_pps,
-    wrap_angle,
 )
 from pipelines.core.pose_uncertainty import sample_poses
 from pipelines.core.se3 import invert_T, make_T, perturb_pose, so3_exp
@@ -79,20 +79,6 @@ def tangent_cov(n: np.ndarray, sigma_n: float, sigma_d: float, rho: float = 0.3)
 
 
 # --- circular azimuth -----------------------------------------------------------------------------------
-
-
-@given(st.floats(-50.0, 50.0))
-def test_wrap_angle_range_and_congruence(a: float) -> None:
-    w = float(wrap_angle(a))
-    assert -np.pi < w <= np.pi
-    k = (a - w) / (2 * np.pi)
-    assert k == pytest.approx(round(k), abs=1e-9)
-
-
-def test_wrap_angle_boundaries() -> None:
-    np.testing.assert_allclose(
-        wrap_angle([np.pi, -np.pi, 3 * np.pi, 0.0, -1e-300]), [np.pi, np.pi, np.pi, 0, 0]
-    )
 
 
 def test_azimuth_difference_and_circular_mean_across_180() -> None:

@@ -5,18 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipelines.detections.association import associate, box_iou
+from pipelines.detections.association import associate
 
 
 def _pairs(m) -> set[tuple[int, int]]:
     return {(int(a), int(b)) for a, b in m.pairs}
-
-
-def test_box_iou_closed_forms() -> None:
-    a = np.array([[0.0, 0.0, 10.0, 10.0]])
-    b = np.array([[0.0, 0.0, 10.0, 10.0], [5.0, 0.0, 15.0, 10.0], [20.0, 0.0, 30.0, 10.0], [np.nan] * 4])
-    np.testing.assert_allclose(box_iou(a, b), [[1.0, 50 / 150, 0.0, 0.0]])
-    assert box_iou(np.zeros((0, 4)), b).shape == (0, 4)
 
 
 def test_assignment_beats_greedy() -> None:
