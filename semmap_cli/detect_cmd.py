@@ -83,9 +83,8 @@ def detect(
     from pipelines.detections.detect_stage import run  # onnxruntime loads only when detect runs
     from pipelines.io.scan_reader import Scan
 
-    flags = {"batch": batch, "score_min": score_min, "device": f'"{device}"' if device else None}
-    sets = [*overrides, *(f"{k}={v}" for k, v in flags.items() if v is not None)]
-    config = resolve_config(CONFIG, PRESETS, preset, config_file, sets)
+    flags = {"batch": batch, "score_min": score_min, "device": device}
+    config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
     progress = ui.progress()
     result = run(

@@ -83,8 +83,8 @@ def build_map(
     from pipelines.io.scan_reader import Scan
     from pipelines.localize import build  # OpenCV, Open3D and pycolmap load only when it runs
 
-    sets = [*overrides, *([f'detector="{detector}"'] if detector else [])]
-    config = resolve_config(BUILD_CONFIG, BUILD_PRESETS, preset, config_file, sets)
+    flags = {"detector": detector}
+    config = resolve_config(BUILD_CONFIG, BUILD_PRESETS, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
     result = build.run(opened, map_root, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
@@ -151,11 +151,8 @@ def query_cmd(
     from pipelines.io.scan_reader import Scan
     from pipelines.localize import query  # OpenCV and pycolmap load only when it runs
 
-    sets = list(overrides)
-    sets += [f'detector="{detector}"'] if detector else []
-    sets += [f'matcher="{matcher}"'] if matcher else []
-    sets += ["adapt_keypoints=true"] if adapt_keypoints else []
-    config = resolve_config(QUERY_CONFIG, QUERY_PRESETS, preset, config_file, sets)
+    flags = {"detector": detector, "matcher": matcher, "adapt_keypoints": adapt_keypoints or None}
+    config = resolve_config(QUERY_CONFIG, QUERY_PRESETS, preset, config_file, overrides, values=flags)
     result = query.run(map_root, Scan.open(queries), out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -99,15 +98,13 @@ def objects(
 
     chosen = get_backend(backend)
     preset = preset or chosen.default_preset
-    vlm = [f"disambiguate={json.dumps(disambiguate)}"] if disambiguate is not None else []
-    vlm += [f"vlm_model={json.dumps(vlm_model)}"] if vlm_model is not None else []
-    if vlm and backend != BACKEND_VOXELS:
+    vlm = {"disambiguate": disambiguate, "vlm_model": vlm_model}
+    if any(v is not None for v in vlm.values()) and backend != BACKEND_VOXELS:
         raise ConfigError(
             "--disambiguate", f"only the {BACKEND_VOXELS} backend disambiguates (--backend voxels)"
         )
-    config = resolve_config(
-        chosen.config, chosen.presets, preset, config_file, [*overrides, *vlm, f'backend="{backend}"']
-    )
+    flags = {**vlm, "backend": backend}
+    config = resolve_config(chosen.config, chosen.presets, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
     result = run(opened, out, config, ui.progress(), map_dir=map_dir, strict=strict, force=force)
     c, t = result.counts, result.timings_s

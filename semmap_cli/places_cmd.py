@@ -158,10 +158,14 @@ def plan_views_cmd(
 ) -> None:
     from pipelines.places import CONFIG, plan_views
 
-    config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
-    given = {"fov_deg": fov_deg, "pan_range_deg": pan_range_deg, "pan_speed_deg_s": pan_speed_deg_s}
-    config.update({k: v for k, v in {**given, "horizon": horizon}.items() if v is not None})
-    config["policy"] = policy
+    flags = {
+        "policy": policy,
+        "fov_deg": fov_deg,
+        "pan_range_deg": pan_range_deg,
+        "pan_speed_deg_s": pan_speed_deg_s,
+        "horizon": horizon,
+    }
+    config = resolve_config(CONFIG, config_file=config_file, overrides=overrides, values=flags)
     out_file = out_file or map_dir / f"views_{policy}.parquet"
     summary = plan_views(map_dir, path_file, out_file, config, places_file=places_file)
     ui.table(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -67,7 +66,7 @@ def synth(
     if any(o.split("=", 1)[0] == "help" for o in overrides):
         click.echo(describe(SPEC))
         return
-    options = {
+    flags = {
         "seed": seed,
         "layout": None if layout_file is None else str(layout_file),
         "poses": poses,
@@ -78,8 +77,7 @@ def synth(
         "sessions": None if sessions is None else int(sessions),
         "change": change,
     }
-    explicit = [f"{k}={json.dumps(v)}" for k, v in options.items() if v is not None]
-    config = resolve_config(SPEC, PRESETS, preset, config_file, [*overrides, *explicit])
+    config = resolve_config(SPEC, PRESETS, preset, config_file, overrides, values=flags)
     from pipelines.synth.generate import run  # the renderer stack loads only when synth runs
 
     summary = run(out, config, ui.progress(), overwrite=force)

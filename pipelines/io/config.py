@@ -1,8 +1,9 @@
-"""Stage configuration: documented defaults, named presets, a TOML file and `--set key=value` overrides.
+"""Stage configuration: documented defaults, named presets, a TOML file, `--set key=value` overrides and
+typed values (a command's own flags, a pipeline file's tables).
 
-Layers apply in this order, later ones winning: defaults → preset → TOML file → --set. Unknown keys,
-values of the wrong type and numbers outside a key's valid range are errors that name their source
-(and list the valid keys, or give the range).
+Layers apply in this order, later ones winning: defaults → preset → TOML file → --set → typed values.
+Unknown keys, values of the wrong type and numbers outside a key's valid range are errors that name
+their source (and list the valid keys, or give the range), whichever layer sets them.
 """
 
 from __future__ import annotations
@@ -72,8 +73,16 @@ def resolve_config(
     preset: str | None = None,
     config_file: str | Path | None = None,
     overrides: Sequence[str] = (),
+    values: Mapping[str, Any] | None = None,
+    values_source: str | None = None,
 ) -> dict[str, Any]:
-    """The effective configuration of a stage."""
+    """The effective configuration of a stage.
+
+    `overrides` are `--set key=value` texts. `values` are typed values (a command's flags, a pipeline
+    file's keys, keys a caller fixes), applied last through the same checks, with no round trip through
+    TOML text; None means "not given" and leaves the key alone. A bad value's error names
+    `values_source`, or by default the flag of its key (`--score-min` for score_min).
+    """
     config = {k: p.default for k, p in spec.items()}
     presets = presets or {}
     if preset is not None:
@@ -94,7 +103,15 @@ def resolve_config(
         if not sep or not key.strip():
             raise ConfigError("--set", f"expected key=value, got {item!r}")
         _apply(config, spec, {key.strip(): parse_value(raw.strip())}, "--set")
+    for key, value in (values or {}).items():
+        if value is not None:
+            _apply(config, spec, {key: value}, values_source or _flag_name(key))
     return config
+
+
+def _flag_name(key: str) -> str:
+    """The command-line flag of a configuration key: `score_min` → `--score-min`."""
+    return "--" + key.replace("_", "-")
 
 
 def parse_value(raw: str) -> Any:

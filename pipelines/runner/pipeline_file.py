@@ -14,7 +14,6 @@ Everything is resolved and checked when the file is loaded, so a batch fails bef
 
 from __future__ import annotations
 
-import json
 import os
 import tomllib
 from collections.abc import Mapping
@@ -106,11 +105,6 @@ def _ancestors(name: str, chosen: set[str]) -> set[str]:
     return found
 
 
-def _overrides(values: Mapping[str, Any]) -> list[str]:
-    """A table of keys as `key=value` overrides (JSON literals are TOML literals for these types)."""
-    return [f"{k}={json.dumps(v)}" for k, v in values.items()]
-
-
 def _resolve(path: Path, stage: StageDef, section: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """The stage's (options, config) from its section of the pipeline file."""
     where = f"[{stage.name}]"
@@ -125,7 +119,7 @@ def _resolve(path: Path, stage: StageDef, section: Any) -> tuple[dict[str, Any],
         raise ConfigError(path, f"{where}: `set` must be a table of configuration keys")
     try:
         given = {k: v for k, v in section.items() if k in stage.options}
-        options = resolve_config(stage.options, overrides=_overrides(given))
+        options = resolve_config(stage.options, values=given, values_source=where)
         for key in stage.required:
             if not options[key]:
                 raise ConfigError(path, f"{where}: `{key}` is required ({stage.options[key].doc})")
@@ -134,12 +128,14 @@ def _resolve(path: Path, stage: StageDef, section: Any) -> tuple[dict[str, Any],
                 options[key] = str(local_path(options[key], path.parent))
         spec = stage.config(options)
         config_file = local_path(section["config"], path.parent) if "config" in section else None
-        overrides = _overrides(sets) + _overrides(spec.fixed)
         preset = section.get("preset", spec.default_preset)
-        config = resolve_config(spec.spec, spec.presets, preset, config_file, overrides)
+        values = {**sets, **spec.fixed}
+        config = resolve_config(
+            spec.spec, spec.presets, preset, config_file, values=values, values_source=where
+        )
     except ConfigError as exc:
         if exc.path == str(path):
             raise
-        source = "" if exc.path in (None, "--set", "--preset") else f"{exc.path}: "
+        source = "" if exc.path in (None, where, "--preset") else f"{exc.path}: "
         raise ConfigError(path, f"{where}: {source}{exc.problem}") from None
     return options, config

@@ -117,6 +117,24 @@ def test_plan_views_bad_path(tmp_path: Path, table: dict, problem: str) -> None:
     assert not out.exists() and not list(tmp_path.glob(".views*"))
 
 
+@pytest.mark.parametrize(
+    ("flag", "value", "problem"),
+    [
+        ("--horizon", "0", "horizon must be >= 1 (got 0)"),
+        ("--fov-deg", "200", "fov_deg must be in (0, 180] (got 200.0)"),
+        ("--pan-range-deg", "-5", "pan_range_deg must be in [0, 360] (got -5.0)"),
+        ("--pan-speed-deg-s", "0", "pan_speed_deg_s must be > 0 (got 0.0)"),
+    ],
+)
+def test_plan_views_flags_are_checked_like_set(tmp_path: Path, flag: str, value: str, problem: str) -> None:
+    root = make_map(tmp_path / "map")
+    before, out = snapshot(root), tmp_path / "views.parquet"
+    args = ("--path", root / "path.parquet", "--places", root / "places.json", "--out", out, flag, value)
+    line = assert_one_line_error(run_cli("places", "plan-views", root, *args), flag, problem)
+    assert line == f"error: {flag}: {problem}"
+    assert not out.exists() and snapshot(root) == before
+
+
 def test_plan_views_without_rooms(tmp_path: Path) -> None:
     root = make_map(tmp_path / "map")
     result = run_cli(

@@ -1,4 +1,5 @@
-"""Stage configuration: layers default → preset → TOML file → --set, unknown keys, type checks, values."""
+"""Stage configuration: layers default → preset → TOML file → --set → typed values, unknown keys, type
+checks, values."""
 
 from __future__ import annotations
 
@@ -223,3 +224,40 @@ def test_ranges_are_checked_in_every_layer(tmp_path: Path) -> None:
 
 def test_describe_gives_the_range() -> None:
     assert describe(RANGED).splitlines()[0] == "voxel_size = 0.05 (> 0): voxel size (m)"
+
+
+# --- typed values (flags, pipeline files): the same checks, no TOML round trip ---------------------------
+
+
+def test_typed_values_win_over_set_and_keep_their_type(tmp_path: Path) -> None:
+    file = _toml(tmp_path, "iterations = 5\n")
+    values = {"iterations": 7, "camera.fx": 600, "name": 'a "quoted" name', "refine": None}
+    config = resolve_config(SPEC, PRESETS, "fast", file, ["iterations=6", "refine=false"], values=values)
+    assert config["iterations"] == 7  # the flag over --set over the file
+    assert config["camera.fx"] == 600.0 and isinstance(config["camera.fx"], float)  # int → float
+    assert config["name"] == 'a "quoted" name'  # a string is never parsed as TOML
+    assert config["refine"] is False  # None: the flag was not given
+    assert resolve_config(SPEC, values={"thresholds": (0.1, 0.9)})["thresholds"] == [0.1, 0.9]
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"count": 0}, "--count: count must be >= 1 (got 0)"),
+        ({"voxel_size": float("inf"), "share": 2}, "--share: share must be in [0, 1] (got 2)"),
+        ({"min_depth": "far"}, "--min-depth: min_depth must be a number, got 'far'"),
+        ({"count": 2.5}, "--count: count must be an integer, got 2.5"),
+        ({"sigma": [0.02, -1]}, "--sigma: every value of sigma must be >= 0 (got [0.02, -1])"),
+        ({"nope": 1}, "--nope: unknown key 'nope' (valid keys: count, iou, min_depth, seed, share, sigma,"),
+    ],
+)
+def test_a_bad_typed_value_names_its_flag(values: dict[str, Any], message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        resolve_config(RANGED, values=values)
+    assert str(err.value).startswith(message)
+
+
+def test_a_bad_typed_value_names_the_given_source() -> None:
+    with pytest.raises(ConfigError) as err:
+        resolve_config(SPEC, values={"backend": "octree"}, values_source="[objects]")
+    assert str(err.value) == "[objects]: backend must be one of 'boxes', 'voxels', got 'octree'"
