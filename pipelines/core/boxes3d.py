@@ -21,10 +21,12 @@ _SIGNS = np.array(
 )
 
 
-def yaw_rotation(yaw: float) -> np.ndarray:
-    """3×3 rotation about world z by `yaw` (the box's axes in world coordinates, as columns)."""
+def yaw_rotation(yaw: float | np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations about world z by `yaw` (...): a box's axes in world coordinates, as columns."""
     c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R = np.zeros((*np.shape(yaw), 3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
+    return R
 
 
 def box_corners(centre: np.ndarray, size: np.ndarray, yaw: float) -> np.ndarray:
@@ -88,9 +90,7 @@ def ray_box_intervals(
     in units of the rays' length (t_exit < max(t_enter, 0) where a ray misses), by the slab method in
     each box's frame. Rays with camera z = 1 give z-depths, comparable with a depth image."""
     half = 0.5 * np.asarray(sizes, float)
-    c, s = np.cos(yaws), np.sin(yaws)
-    R = np.zeros((len(half), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+    R = yaw_rotation(np.broadcast_to(yaws, len(half)))
     origin = np.einsum("kji,kj->ki", R, eye - np.asarray(centres, float))  # the eye in each box's frame
     dirs = np.einsum("kji,rj->kri", R, rays)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -2,7 +2,14 @@
 
 import numpy as np
 
-from pipelines.core.boxes3d import box_corners, iou_3d, iou_matrix, points_in_box
+from pipelines.core.boxes3d import (
+    box_corners,
+    iou_3d,
+    iou_matrix,
+    points_in_box,
+    ray_box_intervals,
+    yaw_rotation,
+)
 
 
 def test_corners_follow_the_documented_order_and_extent():
@@ -11,6 +18,27 @@ def test_corners_follow_the_documented_order_and_extent():
     assert np.allclose(c[0], [1.5, 1.0, 0.0])
     assert np.allclose(c[6], [0.5, 3.0, 1.0])
     assert np.allclose(c[:4, 2], 0.0) and np.allclose(c[4:, 2], 1.0)
+
+
+def test_yaw_rotation_of_many_yaws_is_each_rotation():
+    yaws = np.random.default_rng(2).uniform(-4.0, 4.0, (3, 5))
+    R = yaw_rotation(yaws)
+    assert R.shape == (3, 5, 3, 3) and yaw_rotation(0.3).shape == (3, 3)
+    np.testing.assert_array_equal(R[1, 2], yaw_rotation(yaws[1, 2]))
+    np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-15)
+    np.testing.assert_allclose(R[..., :, 0], np.stack([np.cos(yaws), np.sin(yaws), 0 * yaws], -1))
+    np.testing.assert_allclose(np.linalg.det(R), 1.0)
+
+
+def test_ray_box_intervals_of_an_axis_aligned_and_a_turned_box():
+    """From the origin along +x: a unit cube centred at x = 3 spans t ∈ [2.5, 3.5]; turned 45° about z
+    its diagonal, half-width √2/2, lies along the ray."""
+    t_in, t_out = ray_box_intervals(
+        np.array([[3.0, 0, 0], [3.0, 0, 0]]), np.ones((2, 3)), np.array([0.0, np.pi / 4]), np.zeros(3),
+        np.array([[1.0, 0, 0]]),
+    )  # fmt: skip
+    np.testing.assert_allclose(t_in[:, 0], [2.5, 3 - np.sqrt(0.5)])
+    np.testing.assert_allclose(t_out[:, 0], [3.5, 3 + np.sqrt(0.5)])
 
 
 def test_iou_closed_forms():
