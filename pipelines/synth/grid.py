@@ -14,7 +14,7 @@ _SHIFT = 4  # cv2.fillPoly sub-pixel bits
 
 def box_corners(centre: np.ndarray, size: np.ndarray, yaw: float) -> np.ndarray:
     """(4, 2) corners, counter-clockwise, of a rectangle of size (sx, sy) rotated by yaw about its centre."""
-    c, s = np.cos(yaw), np.sin(yaw)  # own math, independent of pipelines/core (pipelines/synth/__init__.py)
+    c, s = np.cos(yaw), np.sin(yaw)  # synth's own on purpose: pipelines/synth/__init__.py
     half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * np.asarray(size[:2]) / 2
     return np.asarray(centre[:2]) + half @ np.array([[c, s], [-s, c]])
 

@@ -308,7 +308,7 @@ def _segments_blocked(
     start: np.ndarray, end: np.ndarray, centres: np.ndarray, sizes: np.ndarray, yaws: np.ndarray
 ) -> np.ndarray:
     """(S, B) bool: segment start→end (S, 3) crosses box b (slab test in its frame, 1 mm inside)."""
-    c, s = np.cos(yaws), np.sin(yaws)  # own math, independent of pipelines/core (pipelines/synth/__init__.py)
+    c, s = np.cos(yaws), np.sin(yaws)  # synth's own on purpose: pipelines/synth/__init__.py
     rel = start[:, None, :] - centres[None]
     d = np.broadcast_to((end - start)[:, None, :], rel.shape)
 

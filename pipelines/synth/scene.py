@@ -48,7 +48,7 @@ class SceneMesh:
 
 def boxes(centres: np.ndarray, sizes: np.ndarray, yaws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (8N, 3) and triangles (12N, 3) of N boxes rotated by yaw about z."""
-    c, s = np.cos(yaws), np.sin(yaws)  # own math, independent of pipelines/core (pipelines/synth/__init__.py)
+    c, s = np.cos(yaws), np.sin(yaws)  # synth's own on purpose: pipelines/synth/__init__.py
     R = np.zeros((len(yaws), 3, 3))
     R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
     local = _UNIT_BOX[None] * sizes[:, None, :]

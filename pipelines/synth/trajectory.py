@@ -281,7 +281,7 @@ def drive(
         d = np.asarray(lk.target[:2]) - base
         camera = base + forward * d / max(float(np.linalg.norm(d)), 1e-9)
         rel = np.asarray(lk.target) - [*camera, config["camera_height"]]
-        # wrapped with its own math, independent of pipelines/core (pipelines/synth/__init__.py)
+        # wrapped by synth's own rule on purpose: pipelines/synth/__init__.py
         pan = np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - heading[i]))) + aim[0]
         tilt = np.arctan2(rel[2], np.hypot(rel[0], rel[1])) + aim[1]
         turn = max(abs(pan), abs(tilt - np.radians(config["camera_pitch_deg"]))) / rate + 0.5
