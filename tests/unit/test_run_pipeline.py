@@ -56,6 +56,17 @@ def test_configuration_layers_apply_and_paths_resolve_from_the_file(tmp_path: Pa
     assert [s for s in stages] == ["detect", "floorplan"]
 
 
+def test_set_values_keep_their_toml_type(tmp_path: Path) -> None:
+    """`set` values reach the stage as TOML gave them: `inf` is a float (a JSON round trip once made it
+    the string 'Infinity'), and a NaN is refused by the key's range, naming the section."""
+    (stage,) = load_pipeline(
+        write(tmp_path, 'stages = ["floorplan"]\n[floorplan]\nset = { max_depth_m = inf }\n')
+    ).stages
+    assert stage.config["max_depth_m"] == float("inf")
+    with pytest.raises(ConfigError, match=r"\[floorplan\]: max_depth_m must be > 0 \(got nan\)$"):
+        load_pipeline(write(tmp_path, 'stages = ["floorplan"]\n[floorplan]\nset = { max_depth_m = nan }\n'))
+
+
 def test_objects_backend_selects_its_configuration(tmp_path: Path) -> None:
     path = write(tmp_path, 'stages = ["objects"]\n[objects]\nbackend = "boxes"\npreset = "naive"\n')
     (stage,) = load_pipeline(path).stages
