@@ -33,6 +33,7 @@ import pyarrow as pa
 
 from eval.metrics import average_precision, greedy_match, mean_entropy, prf
 from eval.report import Report, default_out
+from pipelines.core.boxes2d import box_iou
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST, read_manifest
 from pipelines.io.config import Param, resolve_config
@@ -71,20 +72,6 @@ HEADLINE_KEYS = (
 
 
 # --- metrics (pure) ------------------------------------------------------------------------------------
-
-
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU of every box of `a` (N, 4) with every box of `b` (M, 4), both x0, y0, x1, y1: (N, M)."""
-    a, b = np.asarray(a, float).reshape(-1, 4), np.asarray(b, float).reshape(-1, 4)
-    lo = np.maximum(a[:, None, :2], b[None, :, :2])
-    hi = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=2)
-
-    def area(x: np.ndarray) -> np.ndarray:
-        return np.prod(np.clip(x[:, 2:] - x[:, :2], 0.0, None), axis=1)
-
-    union = area(a)[:, None] + area(b)[None, :] - inter
-    return np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
 
 
 def _groups(keys: np.ndarray) -> dict[int, np.ndarray]:

@@ -29,6 +29,7 @@ from shapely.geometry import Polygon
 
 from eval.metrics import mean_of, prf
 from eval.report import Report, default_out
+from pipelines.core.plane_space import azimuth_difference
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
@@ -298,7 +299,7 @@ def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, 
             n_g = np.array([-g.direction[1], g.direction[0]])
             n_g = n_g if n_g @ n_face >= 0 else -n_g
             d_g = n_g @ g.start + g.thickness / 2
-            delta = np.array([np.angle(np.exp(1j * (p.pps[1] - np.arctan2(n_g[1], n_g[0])))), p.pps[2] - d_g])
+            delta = np.array([azimuth_difference(p.pps[1], np.arctan2(n_g[1], n_g[0])), p.pps[2] - d_g])
             S = p.pps_cov[1:, 1:]
             if np.linalg.det(S) > 0:
                 nees.append(float(delta @ np.linalg.solve(S, delta)))
