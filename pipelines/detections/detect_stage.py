@@ -40,6 +40,7 @@ from pipelines.detections.runners.labels import label_map
 from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
+from pipelines.io.frames import FrameLoop, tick
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Frame, Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -67,13 +68,12 @@ class FrameDetector:
         self.things: dict[int, int] = {}  # frame → number of thing rows
         self.depth_masks = 0
         self.timings: dict[str, float] = defaultdict(float)
+        self.warnings: list[str] = []  # about frames without colour image, then skipped frames
         self._pool = ThreadPoolExecutor(_MASK_WRITERS, thread_name_prefix="semmap-mask")
         self._pending: list[Future] = []
 
     def tick(self, step: str, t0: float) -> float:
-        t1 = time.perf_counter()
-        self.timings[step] += t1 - t0
-        return t1
+        return tick(self.timings, step, t0)
 
     def process(self, frames: list[Frame]) -> None:
         """Detect in a batch of decoded frames and queue their masks for writing."""
@@ -229,43 +229,33 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _frame_loop(
-    scan: Scan, fd: FrameDetector, batch_size: int, progress: Progress, strict: bool
-) -> tuple[int, float, list[str]]:
-    """Run the detector over the scan's frames, `batch_size` at a time, and wait for the last mask PNG:
-    (frames detected, seconds, warnings about frames without image)."""
-    frames, warnings, batch = 0, [], []
-    progress.start(len(scan), "detect")
-    t_loop = t_wait = time.perf_counter()
+def _frame_loop(scan: Scan, fd: FrameDetector, progress: Progress, strict: bool) -> tuple[int, FrameLoop]:
+    """Run the detector over the scan's frames, `batch` at a time, and wait for the last mask PNG:
+    (frames detected, the loop, whose clock includes that wait)."""
+    frames, batch, size = 0, [], fd.config["batch"]
+    loop = FrameLoop(scan, progress, "detect", fd.config["max_skipped_share"], strict=strict)
     try:
-        for frame in scan.iter_frames(
-            depth=fd.use_depth,
-            strict=strict,
-            on_skip=lambda e: progress.warn(f"skipping frame {e.frame}: {e}"),
-            max_skipped_share=fd.config["max_skipped_share"],
-        ):
-            fd.tick("decode_wait", t_wait)
-            if frame.rgb is None:
-                warnings.append(f"frame {frame.frame} has no colour image: not detected")
-                progress.warn(warnings[-1])
-            else:
-                batch.append(frame)
-            if len(batch) == batch_size:
+        with loop:
+            for frame in loop.frames(rgb=True, depth=fd.use_depth):
+                if frame.rgb is None:
+                    fd.warnings.append(f"frame {frame.frame} has no colour image: not detected")
+                    progress.warn(fd.warnings[-1])
+                else:
+                    batch.append(frame)
+                if len(batch) == size:
+                    fd.process(batch)
+                    frames, batch = frames + len(batch), []
+            if batch:
                 fd.process(batch)
-                frames, batch = frames + len(batch), []
-            progress.advance()
-            t_wait = time.perf_counter()
-        if batch:
-            fd.process(batch)
-            frames += len(batch)
-        progress.finish()
-        t = time.perf_counter()
-        fd.close(wait=True)
-        fd.tick("write", t)
+                frames += len(batch)
+            t = time.perf_counter()
+            fd.close(wait=True)
+            fd.tick("write", t)
     except BaseException:
         fd.close(wait=False)
         raise
-    return frames, time.perf_counter() - t_loop, warnings
+    fd.timings["decode_wait"] = loop.decode_wait_s
+    return frames, loop
 
 
 def run(
@@ -295,9 +285,8 @@ def run(
     stuff = kept_stuff(scan, n_entries)
     with output_folder(scan.root, out, force) as tmp:
         fd = FrameDetector(scan, detector, scan_labels, config, tmp)
-        frames, loop_s, warnings = _frame_loop(scan, fd, config["batch"], progress, strict)
-        if frames == 0:
-            raise BadInputError(scan.root / FRAMES_PARQUET, "no usable frame (every frame was broken)")
+        frames, loop = _frame_loop(scan, fd, progress, strict)
+        loop.require(frames)
         t = time.perf_counter()
         things = Detections.concat(fd.parts, n_entries)
         table = Detections.concat([things, place_stuff(stuff, fd.things, scan.root, tmp)], n_entries)
@@ -314,10 +303,10 @@ def run(
             "mask": "depth" if fd.use_depth else "box",
             "device": config["device"],
             "frames": frames,
-            "skipped_frames": len(scan.skipped),
+            "skipped_frames": loop.skipped,
             "things": len(things),
             "stuff_kept": len(stuff),
-            "time_per_frame_s": round(loop_s / frames, 5),
+            "time_per_frame_s": round(loop.loop_s / frames, 5),
             "ms_per_frame": {k: round(1000.0 * fd.timings[k] / frames, 3) for k in _STEPS},
             "semmap_version": __version__,
             "created": datetime.now(UTC).isoformat(timespec="seconds"),
@@ -326,17 +315,17 @@ def run(
         fd.tick("write", t)
     counts = {
         "frames": frames,
-        "skipped_frames": len(scan.skipped),
+        "skipped_frames": loop.skipped,
         "things": len(things),
         "stuff_kept": len(stuff),
         "depth_masks": fd.depth_masks,
         "box_masks": len(things) - fd.depth_masks,
         "labels": len(scan_labels),
         "labels_from": "scan" if scan.meta.labels else "model",
-        "fps": round(frames / max(loop_s, 1e-9), 2),
+        "fps": loop.fps(frames),
         "time_per_frame_s": record["time_per_frame_s"],
     }
     timings = {k: round(fd.timings[k], 4) for k in _STEPS}
-    timings.update(frame_loop=round(loop_s, 4), total=round(time.perf_counter() - t_start, 4))
-    warnings += [f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped]
-    return StageResult(STAGE, out, counts, timings, False, warnings)
+    loop.record(timings, fd.warnings, decode_wait=False)  # decode_wait is one of _STEPS
+    timings["total"] = round(time.perf_counter() - t_start, 4)
+    return StageResult(STAGE, out, counts, timings, False, fd.warnings)

@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.frames import FrameLoop
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -103,41 +104,29 @@ def run(
             return st.result
         timings: dict[str, float] = defaultdict(float)
         kf_frame, kf_pose, kf_kps, descs, pts = [], [], [], [], []
-        progress.start(len(rows), "map keyframes")
-        t_loop = time.perf_counter()
-        frames = scan.iter_frames(
-            indices=rows,
-            depth=lifted,
-            strict=strict,
-            on_skip=lambda e: progress.warn(str(e)),
-            max_skipped_share=config["max_skipped_share"],
+        loop = FrameLoop(
+            scan, progress, "map keyframes", config["max_skipped_share"], strict=strict, total=len(rows)
         )
-        for frame in frames:
-            t = time.perf_counter()
-            if frame.rgb is None or (lifted and frame.depth is None):
-                progress.advance()
-                continue
-            gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
-            kps, desc = detect_and_describe(gray, config["detector"], config["max_keypoints"])
-            t1 = time.perf_counter()
-            timings["features"] += t1 - t
-            k = len(kf_frame)
-            kf_frame.append(frame.frame)
-            kf_pose.append(frame.T_world_cam)
-            descs.append(desc)  # every keypoint describes the keyframe for retrieval
-            if lifted:
-                keep, xyz = lift_keypoints(kps.xy, frame.depth, scan.camera, frame.T_world_cam, config)
-                pts.append((k, kps.subset(keep), xyz, desc[keep]))
-                timings["lift"] += time.perf_counter() - t1
-            else:
-                kf_kps.append(kps)  # placed once every keyframe is in (triangulation)
-            progress.advance()
-        progress.finish()
-        loop_s = time.perf_counter() - t_loop
-        if not kf_frame:
-            raise BadInputError(
-                scan.root / FRAMES_PARQUET, "no usable keyframe (every selected frame was broken)"
-            )
+        with loop:
+            for frame in loop.frames(rgb=True, depth=lifted, indices=rows):
+                t = time.perf_counter()
+                if frame.rgb is None or (lifted and frame.depth is None):
+                    continue
+                gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+                kps, desc = detect_and_describe(gray, config["detector"], config["max_keypoints"])
+                t1 = time.perf_counter()
+                timings["features"] += t1 - t
+                k = len(kf_frame)
+                kf_frame.append(frame.frame)
+                kf_pose.append(frame.T_world_cam)
+                descs.append(desc)  # every keypoint describes the keyframe for retrieval
+                if lifted:
+                    keep, xyz = lift_keypoints(kps.xy, frame.depth, scan.camera, frame.T_world_cam, config)
+                    pts.append((k, kps.subset(keep), xyz, desc[keep]))
+                    timings["lift"] += time.perf_counter() - t1
+                else:
+                    kf_kps.append(kps)  # placed once every keyframe is in (triangulation)
+        loop.require(len(kf_frame), problem="no usable keyframe (every selected frame was broken)")
         tri_counts: dict[str, int | float] = {}
         if not lifted:
             t = time.perf_counter()
@@ -184,15 +173,14 @@ def run(
         write_map(m, st.dir, config["colmap_export"])
         timings["write"] = time.perf_counter() - t
         st.counts.update({
-            "keyframes": len(kf_frame), "skipped_frames": len(scan.skipped), "points": len(m.pt_xyz),
+            "keyframes": len(kf_frame), "skipped_frames": loop.skipped, "points": len(m.pt_xyz),
             "points_on_planes": int((m.pt_plane >= 0).sum()), "planes": len(m.planes),
             "wall_planes": sum(p.source == "floorplan" for p in m.planes),
             "points_source": source, **tri_counts, "detector": m.detector, "descriptor": m.descriptor,
-            "fps": round(len(kf_frame) / max(loop_s, 1e-9), 2),
+            "fps": loop.fps(len(kf_frame)),
         })  # fmt: skip
         st.timings_s.update({k: round(v, 4) for k, v in timings.items()})
-        st.timings_s["frame_loop"] = round(loop_s, 4)
-        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped)
+        loop.record(st.timings_s, st.warnings, decode_wait=False)
     return st.result
 
 

@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.frames import FrameLoop, skipped_warnings
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -231,33 +232,28 @@ def run(
         loc = Localizer(m, queries.camera, config)
         results: list[QueryResult] = []
         use_depth = uses_query_depth(config, queries)
-        progress.start(len(rows), "queries")
-        for frame in queries.iter_frames(
-            indices=rows,
-            depth=use_depth,
-            strict=strict,
-            on_skip=lambda e: progress.warn(str(e)),
-            max_skipped_share=config["max_skipped_share"],
-        ):
-            if frame.rgb is None:
-                results.append(QueryResult(frame.frame, reason="no image"))
-            else:
-                gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
-                results.append(loc.localize(gray, frame.frame, frame.depth if use_depth else None))
-            progress.advance()
-        progress.finish()
+        loop = FrameLoop(
+            queries, progress, "queries", config["max_skipped_share"], strict=strict, total=len(rows)
+        )
+        with loop:
+            for frame in loop.frames(rgb=True, depth=use_depth, indices=rows):
+                if frame.rgb is None:
+                    results.append(QueryResult(frame.frame, reason="no image"))
+                else:
+                    gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+                    results.append(loc.localize(gray, frame.frame, frame.depth if use_depth else None))
         pq.write_table(poses_table(results), st.dir / POSES)
         times = np.array([sum(r.times.values()) for r in results]) if results else np.zeros(1)
         st.counts.update({
             "queries": len(results), "localized": sum(r.localized for r in results),
-            "skipped_frames": len(queries.skipped), "detector": config["detector"],
+            "skipped_frames": loop.skipped, "detector": config["detector"],
             "descriptor": m.descriptor, "matcher": config["matcher"],
             "adapt_keypoints": config["adapt_keypoints"], "query_depth": use_depth,
             "median_time_s": round(float(np.median(times)), 4),
         })  # fmt: skip
         for s in _STEPS:
             st.timings_s[s] = round(sum(r.times[s] for r in results), 4)
-        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in queries.skipped)
+        st.warnings.extend(skipped_warnings(queries))
     return st.result
 
 

@@ -28,6 +28,7 @@ from pipelines.core.pose_graph import smooth
 from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
+from pipelines.io.frames import FrameLoop
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress
@@ -61,23 +62,15 @@ def run(
     sigma_t, sigma_r = config["pose_sigma"]
     default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
     rows, clouds, poses, covs, stamps = [], [], [], [], []
-    progress.start(len(scan), "clouds")
-    frames = scan.iter_frames(
-        rgb=False,
-        strict=strict,
-        on_skip=lambda e: progress.warn(str(e)),
-        max_skipped_share=config["max_skipped_share"],
-    )
-    for f in frames:
-        rows.append(f.index)
-        clouds.append(world_cloud(scan.camera, f.depth, f.T_world_cam, config))
-        poses.append(f.T_world_cam)
-        covs.append(f.pose_cov if f.pose_cov is not None else default_cov)
-        stamps.append(f.timestamp)
-        progress.advance()
-    progress.finish()
-    if len(rows) < 2:
-        raise BadInputError(scan.root / FRAMES_PARQUET, "fewer than two usable frames")
+    loop = FrameLoop(scan, progress, "clouds", config["max_skipped_share"], strict=strict)
+    with loop:
+        for f in loop.frames(rgb=False):
+            rows.append(f.index)
+            clouds.append(world_cloud(scan.camera, f.depth, f.T_world_cam, config))
+            poses.append(f.T_world_cam)
+            covs.append(f.pose_cov if f.pose_cov is not None else default_cov)
+            stamps.append(f.timestamp)
+    loop.require(len(rows), need=2, problem="fewer than two usable frames")
     t1 = time.perf_counter()
     poses_a, covs_a = np.array(poses), np.array(covs)
     inflation = prior_inflation(np.array(stamps), config["prior_correlation_s"])
@@ -102,7 +95,7 @@ def run(
     return {
         "frames": len(scan),
         "refined_frames": len(rows),
-        "skipped_frames": len(scan.skipped),
+        "skipped_frames": loop.skipped,
         "pairs": len(pairs),
         "registrations": len(measurements),
         **{f"rejected_{k}": rejected.get(k, 0) for k in ("fitness", "rmse", "gate")},
