@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from pipelines.io.config import resolve_config
-from semmap_cli.options import ReferenceCommand, presets_and_keys, stage_options
+from semmap_cli.options import ReferenceCommand, detections_option, presets_and_keys, stage_options
 from semmap_cli.ui import Ui, command
 
 
@@ -31,19 +31,24 @@ def _reference() -> str:
 uncertainty), doors, windows and rooms, into OUT/floorplan/.
 
 Frames are streamed; robot-pose covariances (frames.parquet pose_cov) are propagated into every wall
-observation. Uses the `wall` masks of detections.parquet when present, else geometry only.
+observation. Uses the `wall` masks of detections.parquet when present (the scan's own, or with
+--detections OUT/detections those of refine-detections), else geometry only.
 
 \b
 Example:
   semmap floorplan example_data/home3 out/home3
   semmap eval floorplan out/home3 example_data/home3
+  semmap refine-detections example_data/home3 out/refined
+  semmap floorplan example_data/home3 out/refined --detections out/refined
 """,
 )
 @stage_options(_presets, "floorplan")
+@detections_option
 @command
 def floorplan(
     scan: Path,
     out: Path,
+    detections: Path | None,
     preset: str | None,
     config_file: Path | None,
     overrides: tuple[str, ...],
@@ -56,7 +61,7 @@ def floorplan(
 
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
     opened = Scan.open(scan)
-    result = run(opened, out, config, ui.progress(), strict=strict, force=force)
+    result = run(opened, out, config, ui.progress(), detections=detections, strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"floor plan of {opened.meta.name}",

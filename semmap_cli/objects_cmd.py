@@ -12,13 +12,20 @@ from pipelines.io.config import describe, resolve_config
 from pipelines.objects import config as boxes_config
 from pipelines.objects.config import BACKEND_BOXES, BACKEND_VOXELS
 from pipelines.objects.voxels import config as voxels_config
-from semmap_cli.options import config_options, force_option, preset_option, strict_option
+from semmap_cli.options import (
+    config_options,
+    detections_option,
+    force_option,
+    preset_option,
+    strict_option,
+)
 from semmap_cli.ui import Ui, command
 
 
 @click.command(
     "objects",
-    help=f"""Build an object instance map from the scan's detections into OUT/objects/.
+    help=f"""Build an object instance map from the scan's detections into OUT/objects/
+(--detections OUT/detections: the refined detections of `semmap refine-detections`).
 
 Backend boxes (LTC-Mapping): each detection becomes a gravity-aligned 3D box from its mask and depth,
 whose corners carry visibility flags (inside the image, not occluded, not cut by the image border,
@@ -46,6 +53,8 @@ uncertain ones and its answers become evidence. Presets: voxeland (default), maj
 Example:
   semmap objects example_data/home3 out/home3
   semmap objects example_data/home3 out/home3-voxels --backend voxels
+  semmap refine-detections example_data/home3 out/home3
+  semmap objects example_data/home3 out/home3 --detections out/home3/detections
   semmap synth out/visits --preset tiny --frames 40 --sessions 2 --change 0.2
   semmap objects out/visits/session1 out/s1
   semmap objects out/visits/session2 out/s2 --map out/s1
@@ -67,6 +76,7 @@ Example:
     default=None,
     help="An earlier run's OUT (or OUT/objects): update its map with this scan (a later session).",
 )
+@detections_option
 @preset_option({*boxes_config.PRESETS, *voxels_config.PRESETS})
 @click.option(
     "--disambiguate",
@@ -84,6 +94,7 @@ def objects(
     out: Path,
     backend: str,
     map_dir: Path | None,
+    detections: Path | None,
     preset: str | None,
     disambiguate: str | None,
     vlm_model: str | None,
@@ -109,7 +120,16 @@ def objects(
         chosen.config, chosen.presets, preset, config_file, [*overrides, *vlm, f'backend="{backend}"']
     )
     opened = Scan.open(scan)
-    result = run(opened, out, config, ui.progress(), map_dir=map_dir, strict=strict, force=force)
+    result = run(
+        opened,
+        out,
+        config,
+        ui.progress(),
+        detections=detections,
+        map_dir=map_dir,
+        strict=strict,
+        force=force,
+    )
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"object map of {opened.meta.name}",

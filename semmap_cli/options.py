@@ -37,6 +37,15 @@ strict_option = click.option(
 )
 
 
+detections_option = click.option(
+    "--detections",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Detections of an upstream stage: OUT/detections of refine-detections (or that OUT). "
+    "Default: the scan's own detections.parquet.",
+)
+
+
 def force_option(out: str) -> Callable[[F], F]:
     """--force, one meaning everywhere: do the work and replace `out` even when it exists (without
     --force a stage skips an up-to-date output, and import, synth and refine-poses refuse an existing DST)."""

@@ -20,7 +20,6 @@ from pipelines.detections.mask_files import link_or_copy, mask_name, read_mask, 
 from pipelines.detections.propagation import MaskCrop, crop_mask
 from pipelines.detections.refiner import FrameInput, OutputRow, Refiner
 from pipelines.detections.smoothing import MergeCounts, TrackJoin, merge_frame
-from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.detections import (
     NO_MASK,
@@ -30,12 +29,15 @@ from pipelines.io.detections import (
     read_scan_detections,
     write_detections,
 )
-from pipelines.io.scan_format import FRAMES_PARQUET
+from pipelines.io.frames import FrameLoop, tick
+from pipelines.io.inputs import DETECTIONS, SCAN, SCAN_DETECTIONS, Input
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
 
 STAGE = "detections"
 TABLE = "detections.parquet"
+INPUTS = (Input(SCAN), Input(SCAN_DETECTIONS))
+OUTPUTS = (DETECTIONS,)  # OUT/detections/: objects and floorplan read it when it is in their pipeline
 
 
 def load_input(scan: Scan) -> Detections:
@@ -132,42 +134,41 @@ def run(
         if st.up_to_date:
             return st.result
         writer = _Writer(scan, st.dir, dets.n_entries)
-        passes = _Passes(scan, dets, config, use_depth, progress, strict)
-        progress.start(len(scan) * (2 if both else 1), "refining detections")
-        t_loop = time.perf_counter()
-        refiner = Refiner(scan.camera, config)
-        if both:
-            counts, n_tracks = _forward_backward(passes, refiner, writer, config)
-        else:
-            passes.run(refiner, range(len(scan)), passes.timed("write", writer.add))
-            counts, n_tracks = dict(refiner.counts), refiner.next_id
-        loop_s = time.perf_counter() - t_loop
-        progress.finish()
+        total = len(scan) * (2 if both else 1)
+        loop = FrameLoop(
+            scan, progress, "refining detections", config["max_skipped_share"], strict=strict, total=total
+        )
+        passes = _Passes(scan, dets, use_depth, loop)
+        with loop:
+            refiner = Refiner(scan.camera, config)
+            if both:
+                counts, n_tracks = _forward_backward(passes, refiner, writer, config)
+            else:
+                passes.run(refiner, range(len(scan)), passes.timed("write", writer.add))
+                counts, n_tracks = dict(refiner.counts), refiner.next_id
         timings, done = passes.timings, passes.done
         n_frames = len(done)
-        if n_frames == 0:
-            raise BadInputError(scan.root / FRAMES_PARQUET, "no usable frame (every frame was broken)")
+        loop.require(n_frames)
         for f, rows in passes.by_frame.items():
             if f not in done:
                 writer.passthrough(f, *_split(dets.select(rows)))
         t = time.perf_counter()
         table = writer.table(scan.frame_ids)
         write_detections(st.dir / TABLE, table)
-        _tick(timings, "write", t)
+        tick(timings, "write", t)
         st.counts.update({
-            "frames": n_frames, "skipped_frames": len(scan.skipped), "depth": use_depth,
+            "frames": n_frames, "skipped_frames": loop.skipped, "depth": use_depth,
             "input_things": int(np.sum(dets.kind == THING)),
             "output_things": int(np.sum(table.kind == THING)),
             "tracks": n_tracks, **dict(sorted(counts.items())),
-            "fps": round(n_frames / max(loop_s, 1e-9), 2),
+            "fps": loop.fps(n_frames),
         })  # fmt: skip
         st.timings_s.update({k: round(v, 4) for k, v in timings.items()})
-        st.timings_s["frame_loop"] = round(loop_s, 4)
+        loop.record(st.timings_s, st.warnings)
         st.timings_s["per_frame"] = round(timings["refine"] / n_frames, 6)
         st.timings_s["per_frame_with_masks_io"] = round(
             (timings["refine"] + timings["masks_read"] + timings["write"]) / n_frames, 6
         )
-        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped)
     return st.result
 
 
@@ -175,13 +176,12 @@ Consume = Callable[[int, list[OutputRow], Detections, Detections], None]
 
 
 class _Passes:
-    """Streams frames of the scan through a refiner: depth decoded ahead, input masks read per frame;
-    the frames refined (`done`) and the time of each step (`timings`) accumulate over the passes."""
+    """Streams frames of the scan through a refiner in the stage's frame loop (depth decoded ahead),
+    input masks read per frame; the frames refined (`done`) and the time of each step (`timings`)
+    accumulate over the passes."""
 
-    def __init__(self, scan: Scan, dets: Detections, config: dict, use_depth: bool, progress: Progress,
-                 strict: bool):  # fmt: skip
-        self.scan, self.dets, self.config, self.use_depth = scan, dets, config, use_depth
-        self.progress, self.strict = progress, strict
+    def __init__(self, scan: Scan, dets: Detections, use_depth: bool, loop: FrameLoop):
+        self.scan, self.dets, self.use_depth, self.loop = scan, dets, use_depth, loop
         self.by_frame = dets.by_frame()
         self.timings: dict[str, float] = defaultdict(float)
         self.done: set[int] = set()
@@ -190,32 +190,21 @@ class _Passes:
         """Refine the frames at `indices` in that order; `consume` gets each frame's rows, its thing and
         stuff detections (it accounts its own time in `timings`)."""
         scan, W, H, empty = self.scan, self.scan.camera.width, self.scan.camera.height, np.zeros(0, np.int64)
-        frames = scan.iter_frames(
-            rgb=False,
-            depth=self.use_depth,
-            strict=self.strict,
-            indices=indices,
-            on_skip=lambda e: self.progress.warn(f"skipping frame {e.frame}: {e}"),
-            max_skipped_share=self.config["max_skipped_share"],
-        )
-        t = time.perf_counter()
-        for frame in frames:
-            t = _tick(self.timings, "decode_wait", t)
+        for frame in self.loop.frames(rgb=False, depth=self.use_depth, indices=indices):
+            t = time.perf_counter()
             things, stuff = _split(self.dets.select(self.by_frame.get(frame.frame, empty)))
             masks = [
                 None if m == NO_MASK else crop_mask(read_mask(scan.root / m, W, H), b)
                 for m, b in zip(things.mask, things.box, strict=True)
             ]
-            t = _tick(self.timings, "masks_read", t)
+            t = tick(self.timings, "masks_read", t)
             out = refiner.step(
                 FrameInput(frame.frame, frame.T_world_cam, frame.depth, things.box.astype(float),
                            things.probs.astype(float), things.score, masks)
             )  # fmt: skip
-            t = _tick(self.timings, "refine", t)
+            tick(self.timings, "refine", t)
             consume(frame.frame, out, things, stuff)
             self.done.add(frame.frame)
-            self.progress.advance()
-            t = time.perf_counter()
 
     def timed(self, step: str, fn: Consume) -> Consume:
         """`fn` with its time added to `timings[step]`."""
@@ -223,7 +212,7 @@ class _Passes:
         def consume(frame: int, rows: list[OutputRow], things: Detections, stuff: Detections) -> None:
             t = time.perf_counter()
             fn(frame, rows, things, stuff)
-            _tick(self.timings, step, t)
+            tick(self.timings, step, t)
 
         return consume
 
@@ -242,7 +231,7 @@ def _forward_backward(passes: _Passes, forward: Refiner, writer: _Writer, config
         t = time.perf_counter()
         merged = merge_frame(kept.pop(frame), rows, things.probs, config["likelihood_mix"],
                              config["duplicate_iou"], join, merge_counts)  # fmt: skip
-        _tick(passes.timings, "refine", t)
+        tick(passes.timings, "refine", t)
         write(frame, merged, things, stuff)
 
     ids = passes.scan.frame_ids
@@ -264,9 +253,3 @@ def _split(dets: Detections) -> tuple[Detections, Detections]:
     """The thing rows and the stuff rows."""
     thing = dets.kind == THING
     return dets.select(thing), dets.select(~thing)
-
-
-def _tick(timings: dict[str, float], step: str, t0: float) -> float:
-    t1 = time.perf_counter()
-    timings[step] += t1 - t0
-    return t1

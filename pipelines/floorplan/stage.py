@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
@@ -17,11 +18,15 @@ from pipelines.floorplan.refine import FloorPlan, build_floorplan
 from pipelines.floorplan.thickness import face_thickness
 from pipelines.floorplan.wall_points import FramePoints, WallMasks, frame_points, grid_rays, stride_for
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.frames import FrameLoop, tick
+from pipelines.io.inputs import DETECTIONS, DETECTIONS_INPUT, SCAN, DetectionsSource, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Frame, Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
 
 STAGE = "floorplan"
+INPUTS = (Input(SCAN), DETECTIONS_INPUT)  # wall stuff masks from the detections (refined or the scan's)
+OUTPUTS = (STAGE,)
 _Z_BIN_M = 0.02
 _Z_LIMIT_M = 20.0
 _MIN_LEVEL_SAMPLES = 50  # floor/ceiling samples needed before their histogram mode is trusted
@@ -32,10 +37,10 @@ _LEVEL_SHARE = 0.1  # a height level counts when it has this share of the strong
 class FloorplanBuilder:
     """The stage's whole state: the wall map, per-face opening votes, floor/ceiling height histograms."""
 
-    def __init__(self, scan: Scan, config: dict):
+    def __init__(self, scan: Scan, config: dict, detections: DetectionsSource):
         self.config = config
         self.camera = scan.camera
-        self.masks = WallMasks.open(scan.root) if config["wall_mask"] == "auto" else None
+        self.masks = WallMasks.open(detections) if config["wall_mask"] == "auto" else None
         self.map = WallMap(config)
         sigma_t, sigma_r = config["pose_sigma"]
         self.default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
@@ -47,9 +52,7 @@ class FloorplanBuilder:
         self.dropped = 0
 
     def tick(self, step: str, t0: float) -> float:
-        t1 = time.perf_counter()
-        self.timings[step] += t1 - t0
-        return t1
+        return tick(self.timings, step, t0)
 
     def add_frame(self, frame: Frame) -> None:
         """Process one decoded frame: wall points → patches → world observations → fusion → opening votes."""
@@ -143,52 +146,43 @@ def run(
     config: dict,
     progress: Progress | None = None,
     *,
+    detections: str | Path | DetectionsSource | None = None,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Build the floor plan of `scan` into OUT/floorplan/ (skipped when up to date unless `force`)."""
+    """Build the floor plan of `scan` into OUT/floorplan/ (skipped when up to date unless `force`); wall
+    masks from `detections` (OUT/detections of refine-detections, or its OUT; default the scan's own)."""
     progress = progress or SilentProgress()
     if not scan.has_depth:
         raise BadInputError(
             scan.root / FRAMES_PARQUET, "the floor plan needs depth images (column depth is empty)"
         )
-    with StageOutput(out_dir, STAGE, config, inputs=[scan.root], force=force) as st:
+    source = DetectionsSource.resolve(detections, scan.root)
+    inputs = list(dict.fromkeys([scan.root, source.root]))
+    artifacts = {SCAN: scan.root, DETECTIONS: source.artifact()}
+    with StageOutput(out_dir, STAGE, config, inputs=inputs, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
-        builder = FloorplanBuilder(scan, config)
-        progress.start(len(scan), "floor plan")
-        t_loop = time.perf_counter()
-        t_wait = time.perf_counter()
-        frames = scan.iter_frames(
-            rgb=False,
-            strict=strict,
-            on_skip=lambda e: progress.warn(str(e)),
-            max_skipped_share=config["max_skipped_share"],
-        )
-        for frame in frames:
-            builder.timings["decode_wait"] += time.perf_counter() - t_wait
-            builder.add_frame(frame)
-            progress.advance()
-            t_wait = time.perf_counter()
-        loop_s = time.perf_counter() - t_loop
-        progress.finish()
-        if builder.frames == 0:
-            raise BadInputError(scan.root / FRAMES_PARQUET, "no usable frame (every frame was broken)")
+        builder = FloorplanBuilder(scan, config, source)
+        loop = FrameLoop(scan, progress, "floor plan", config["max_skipped_share"], strict=strict)
+        with loop:
+            for frame in loop.frames(rgb=False):
+                builder.add_frame(frame)
+        loop.require(builder.frames)
         plan = builder.finish()
         t = time.perf_counter()
         write_artifacts(plan, st.dir)
         builder.tick("write", t)
         st.counts.update({
-            "frames": builder.frames, "skipped_frames": len(scan.skipped),
+            "frames": builder.frames, "skipped_frames": loop.skipped,
             "observations": builder.observations,
             "dropped_observations": builder.dropped, "faces": len(builder.map.faces),
             "walls": len(plan.walls), "doors": sum(o.kind == "door" for o in plan.openings),
             "windows": sum(o.kind == "window" for o in plan.openings), "rooms": len(plan.rooms),
             "wall_mask": builder.masks is not None, "floor_z": round(plan.floor, 3),
-            "ceiling_z": round(plan.ceiling, 3), "fps": round(builder.frames / max(loop_s, 1e-9), 2),
+            "ceiling_z": round(plan.ceiling, 3), "fps": loop.fps(builder.frames),
             "association_comparisons": builder.map.comparisons,
         })  # fmt: skip
         st.timings_s.update({k: round(v, 4) for k, v in builder.timings.items()})
-        st.timings_s["frame_loop"] = round(loop_s, 4)
-        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped)
+        loop.record(st.timings_s, st.warnings)
     return st.result

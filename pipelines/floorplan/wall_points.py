@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -20,6 +19,7 @@ import pyarrow.parquet as pq
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.depth_normals import organized_normals
 from pipelines.errors import BadInputError
+from pipelines.io.inputs import DetectionsSource
 from pipelines.io.scan_format import check_stored_paths
 
 WALL_LABEL = "wall"
@@ -36,11 +36,12 @@ class FramePoints:
 
 
 class WallMasks:
-    """The `wall` stuff masks of detections.parquet, by frame; each frame's masks are read when asked."""
+    """The `wall` stuff masks of a detections table, by frame; each frame's masks are read when asked,
+    from the table's folder (the scan's, or OUT/detections/ of refine-detections)."""
 
-    def __init__(self, scan_root: Path, table_path: Path):
-        self.root = scan_root
-        self.path = table_path
+    def __init__(self, source: DetectionsSource):
+        self.source = source
+        table_path = source.table
         try:
             table = pq.read_table(table_path, columns=["frame", "label", "kind", "mask"])
         except (OSError, pa.ArrowException, KeyError) as exc:
@@ -55,24 +56,24 @@ class WallMasks:
             self.by_frame[int(frames[i])].append(masks[i])
 
     @classmethod
-    def open(cls, scan_root: Path) -> WallMasks | None:
-        """The scan's wall masks, or None when it has no detections or no wall segment in them."""
-        path = scan_root / "detections.parquet"
-        if not path.is_file():
+    def open(cls, source: DetectionsSource) -> WallMasks | None:
+        """The source's wall masks, or None when it has no table or no wall segment in it."""
+        if not source.table.is_file():
             return None
-        masks = cls(scan_root, path)
+        masks = cls(source)
         return masks if masks.by_frame else None
 
     def mask(self, frame: int, shape: tuple[int, int]) -> np.ndarray:
         """Union of the frame's wall masks at the image size (all False when it has none)."""
         out = np.zeros(shape, bool)
         for rel in self.by_frame.get(frame, []):
-            img = cv2.imread(str(self.root / rel), cv2.IMREAD_GRAYSCALE)
+            path = self.source.mask_path(rel)
+            img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
             if img is None:
-                raise BadInputError(self.root / rel, "missing or unreadable wall mask")
+                raise BadInputError(path, "missing or unreadable wall mask")
             if img.shape != shape:
                 raise BadInputError(
-                    self.root / rel,
+                    path,
                     f"mask is {img.shape[1]}×{img.shape[0]}, the camera is {shape[1]}×{shape[0]}",
                 )
             out |= img > 0

@@ -7,7 +7,9 @@
         st.counts["walls"] = 12
 
 On a clean exit the manifest is written and the folder renamed into place; on an exception nothing
-is left behind. A rerun with the same inputs, configuration and semmap version is skipped.
+is left behind. A rerun with the same inputs, configuration and semmap version is skipped. A stage that
+reads another stage's artifacts passes `artifacts={"scan": ..., "detections": ...}`, recorded as the
+manifest's `artifacts` (the chain of stages a result came from).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections.abc import Mapping
 from contextlib import ExitStack
 from datetime import UTC, datetime
 from pathlib import Path
@@ -71,12 +74,17 @@ class StageOutput:
         config: dict[str, Any],
         *,
         inputs: list[Path],
+        artifacts: Mapping[str, Path | None] | None = None,
         force: bool = False,
     ):
         self.stage = stage
         self.final = Path(out_root) / stage
         self.config = config
         self.inputs = [Path(p) for p in inputs]
+        # the upstream artifacts read, by kind, as the manifest records them (docs/artifacts.md)
+        self.artifacts = {
+            k: None if p is None else str(Path(p).absolute()) for k, p in (artifacts or {}).items()
+        }
         self.force = force
         self.counts: dict[str, Any] = {}
         self.timings_s: dict[str, float] = {}
@@ -123,6 +131,7 @@ class StageOutput:
                 "config_fingerprint": self._config_fp,
                 "inputs": [str(p.absolute()) for p in self.inputs],
                 "input_fingerprint": self._input_fp,
+                **({"artifacts": self.artifacts} if self.artifacts else {}),
                 "started": self._started,
                 "finished": datetime.now(UTC).isoformat(timespec="seconds"),
                 "counts": self.counts,

@@ -1,6 +1,7 @@
-"""The `objects` stage: an object instance map from the scan's detections, frames streamed, only the
-map kept; with `map_dir` (an earlier run's OUT or OUT/objects) the earlier map is loaded and updated
-(a second session: moved and removed objects are forgotten, new ones added)."""
+"""The `objects` stage: an object instance map from detections (the scan's own, or refined ones of
+an upstream refine-detections), frames streamed, only the map kept; with `map_dir` (an earlier run's
+OUT or OUT/objects) the earlier map is loaded and updated (a second session: moved and removed objects
+are forgotten, new ones added)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ import numpy as np
 from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.frames import FrameLoop
+from pipelines.io.inputs import DETECTIONS, DETECTIONS_INPUT, SCAN, DetectionsSource, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -24,6 +27,9 @@ from pipelines.objects.schema import OBJECTS_PARQUET
 
 STAGE = "objects"
 FLOORPLAN_STAGE = "floorplan"
+# thing detections (refined or the scan's own), the floor plan's walls when OUT/floorplan has them
+INPUTS = (Input(SCAN), DETECTIONS_INPUT, Input(FLOORPLAN_STAGE, optional=True))
+OUTPUTS = (STAGE,)
 
 
 def previous_map(map_dir: str | Path, n_entries: int) -> tuple[Path, list[MapObject]]:
@@ -39,30 +45,36 @@ def run(
     config: dict,
     progress: Progress | None = None,
     *,
+    detections: str | Path | DetectionsSource | None = None,
     map_dir: str | Path | None = None,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
     """Build (or, with `map_dir`, update) the object map of `scan` into OUT/objects/ (skipped when up to
-    date unless `force`)."""
+    date unless `force`) from `detections` (OUT/detections of refine-detections, or its OUT; default
+    the scan's own)."""
     progress = progress or SilentProgress()
     backend = get_backend(config.get("backend", BACKEND_BOXES))
     if not scan.has_depth:
         raise BadInputError(
             scan.root / FRAMES_PARQUET, "the object map needs depth images (column depth is empty)"
         )
-    dets = load_detections(scan)
+    source = DetectionsSource.resolve(detections, scan.root)
+    dets = load_detections(scan, source)
     labels = list(scan.meta.labels)
-    inputs = [scan.root]
+    inputs = list(dict.fromkeys([scan.root, source.root]))
+    artifacts: dict[str, Path | None] = {SCAN: scan.root, DETECTIONS: source.table}
     previous: list[MapObject] = []
     if map_dir is not None:
         map_path, previous = previous_map(map_dir, len(labels) + 1)
         inputs.append(map_path)
+        artifacts["objects.previous"] = map_path.parent
     walls = Path(out_root) / FLOORPLAN_STAGE / WALLS
     if walls.is_file():
         inputs.append(walls)
+        artifacts[FLOORPLAN_STAGE] = walls.parent
     session = max((o.session for o in previous), default=0) + 1
-    with StageOutput(out_root, STAGE, config, inputs=inputs, force=force) as st:
+    with StageOutput(out_root, STAGE, config, inputs=inputs, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         mapper = backend.make_mapper(
@@ -70,34 +82,19 @@ def run(
         )
         sigma_t, sigma_r = config["pose_sigma"]
         default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
-        progress.start(len(scan), f"object map ({backend.name})")
-        timings = {"decode_wait": 0.0, "masks_decode": 0.0}
+        timings = {"masks_decode": 0.0}
         frames = no_depth = 0
-        t_loop = t_wait = time.perf_counter()
-        for frame, view, fd in iter_inputs(
-            scan,
-            dets,
-            config["score_min"],
-            default_cov,
-            strict=strict,
-            on_skip=lambda e: progress.warn(str(e)),
-            max_skipped_share=config["max_skipped_share"],
-        ):
-            timings["decode_wait"] += time.perf_counter() - t_wait
-            timings["masks_decode"] += fd.decode_s
-            if view.depth is None:
-                no_depth += 1
-            else:
-                mapper.step(frame.frame, view, fd)
-                frames += 1
-            progress.advance()
-            t_wait = time.perf_counter()
-        loop_s = time.perf_counter() - t_loop
-        progress.finish()
-        if frames == 0:
-            raise BadInputError(
-                scan.root / FRAMES_PARQUET, "no usable frame (every frame was broken or without depth)"
-            )
+        description = f"object map ({backend.name})"
+        loop = FrameLoop(scan, progress, description, config["max_skipped_share"], strict=strict)
+        with loop:
+            for frame, view, fd in iter_inputs(scan, source, dets, config["score_min"], default_cov, loop):
+                timings["masks_decode"] += fd.decode_s
+                if view.depth is None:
+                    no_depth += 1
+                else:
+                    mapper.step(frame.frame, view, fd)
+                    frames += 1
+        loop.require(frames, problem="no usable frame (every frame was broken or without depth)")
         objects = mapper.finish()
         t = time.perf_counter()
         written = {o.instance for o in objects}
@@ -110,16 +107,15 @@ def run(
         active = [o for o in objects if o.active]
         st.counts.update({
             "backend": backend.name, "session": session, "frames": frames,
-            "skipped_frames": len(scan.skipped), "frames_without_depth": no_depth,
+            "skipped_frames": loop.skipped, "frames_without_depth": no_depth,
             "detections": len(dets), "previous_objects": len(previous),
             "objects": len(active), "removed_objects": len(objects) - len(active),
-            "fps": round(frames / max(loop_s, 1e-9), 2),
+            "fps": loop.fps(frames),
             "fps_compute": round(frames / max(compute, 1e-9), 2),
             **dict(sorted(mapper.counts.items())),
         })  # fmt: skip
         st.timings_s.update({k: round(v, 4) for k, v in {**timings, **mapper.timings}.items()})
-        st.timings_s["frame_loop"] = round(loop_s, 4)
+        loop.record(st.timings_s, st.warnings)
         st.timings_s["compute"] = round(compute, 4)
         st.timings_s["per_frame"] = round(compute / frames, 6)
-        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in scan.skipped)
     return st.result

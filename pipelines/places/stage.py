@@ -69,7 +69,10 @@ def run(
     """Categorize the places of MAP (its objects/ and, when there, floorplan/) into OUT/places/."""
     map_dir = Path(map_dir)
     objects = read_objects(map_dir)
-    inputs = [map_dir / OBJECTS] + ([map_dir / FLOORPLAN] if (map_dir / FLOORPLAN).is_dir() else [])
+    floorplan = map_dir / FLOORPLAN if (map_dir / FLOORPLAN).is_dir() else None
+    inputs = [map_dir / OBJECTS] + ([floorplan] if floorplan else [])
+    # the chain upstream: the objects folder's manifest names the detections it was built from
+    artifacts = {OBJECTS: map_dir / OBJECTS, FLOORPLAN: floorplan}
     if places_file is not None:
         places, source = read_places_file(Path(places_file)), "file"
         inputs.append(Path(places_file))
@@ -81,7 +84,8 @@ def run(
                     map_dir / OBJECTS, "no active objects and no rooms: nothing to categorize"
                 )
             places, source = whole_map(objects), "whole map"
-    with StageOutput(out_root, STAGE, {**config, "places_source": source}, inputs=inputs, force=force) as st:
+    record = {**config, "places_source": source}
+    with StageOutput(out_root, STAGE, record, inputs=inputs, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         results = categorize_places(places, objects, config)
