@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,7 +14,8 @@ IMPORTED_SCAN = "scan"  # OUT/scan/: the working scan when the pipeline imports 
 @dataclass
 class RunContext:
     """One scan's run: SOURCE (a scan folder, or a dataset folder when the pipeline imports), OUT, the
-    names of the pipeline's stages, and the stage flags."""
+    names of the pipeline's stages, the stage flags, and the OUT folder of each artifact kind a stage
+    of the pipeline writes (Pipeline.folders)."""
 
     source: Path
     out: Path
@@ -21,6 +23,13 @@ class RunContext:
     progress: Progress = field(default_factory=SilentProgress)
     force: bool = False
     strict: bool = False
+    folders: Mapping[str, str] = field(default_factory=dict)
+
+    def upstream(self, kind: str) -> Path | None:
+        """OUT/<folder> of the pipeline's stage writing `kind`, None when none does (the reading stage
+        then falls back to the scan's own artifact, as its Input declares)."""
+        folder = self.folders.get(kind)
+        return None if folder is None else self.out / folder
 
     @property
     def scan_root(self) -> Path:

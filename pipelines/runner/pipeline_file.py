@@ -25,6 +25,7 @@ from typing import Any
 from pipelines.errors import ConfigError
 from pipelines.io.artifacts import fingerprint_config
 from pipelines.io.config import resolve_config
+from pipelines.io.inputs import in_scan
 from pipelines.runner.order import dependency_order, predecessors
 from pipelines.runner.registry import STAGES, StageDef
 
@@ -52,6 +53,16 @@ class Pipeline:
     @property
     def names(self) -> frozenset[str]:
         return frozenset(s.name for s in self.stages)
+
+    @property
+    def folders(self) -> dict[str, str]:
+        """Each artifact kind the pipeline's stages write into OUT, with its folder (kind → folder)."""
+        return {
+            kind: s.definition.folder
+            for s in self.stages
+            for kind in s.definition.outputs
+            if s.definition.folder is not None and not in_scan(kind)
+        }
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -87,20 +98,19 @@ def load_pipeline(path: str | Path) -> Pipeline:
         raise ConfigError(path, f"unknown key or section {extra[0]!r} (sections are named after `stages`)")
     order = dependency_order(names, STAGES, path)
     resolved = {n: _resolve(path, STAGES[n], data.get(n, {})) for n in order}
-    chosen = set(order)
     planned = []
     for n in order:
-        chain = _ancestors(n, chosen) | {n}
+        chain = _ancestors(n, order) | {n}
         fp = fingerprint_config({s: resolved[s] for s in sorted(chain)})
         planned.append(PlannedStage(n, STAGES[n], resolved[n][0], resolved[n][1], fp))
     return Pipeline(path.absolute(), str(data.get("name", path.stem)), tuple(planned))
 
 
-def _ancestors(name: str, chosen: set[str]) -> set[str]:
+def _ancestors(name: str, chosen: list[str]) -> set[str]:
     found: set[str] = set()
     todo = [name]
     while todo:
-        for p in predecessors(STAGES[todo.pop()], chosen) - found:
+        for p in predecessors(STAGES[todo.pop()], chosen, STAGES) - found:
             found.add(p)
             todo.append(p)
     return found

@@ -1,7 +1,10 @@
 """The stages a pipeline file can name: one entry each, mapping the name to its adapter (stages.py), its
-own keys, its configuration keys and presets, and what it must or may follow.
+own keys, its configuration keys and presets, and the artifact kinds it reads and writes.
 
-A new stage (places, localize, their evaluations) is one more entry here and one adapter in stages.py.
+The kinds are the stages' own declarations (`INPUTS`/`OUTPUTS` of the stage module, pipelines/io/inputs.py);
+the run order and what each stage reads (refined detections when refine-detections is in the pipeline)
+are derived from them in order.py. A new stage (places, localize, their evaluations) is one more entry
+here and one adapter in stages.py.
 """
 
 from __future__ import annotations
@@ -13,12 +16,15 @@ from typing import Any
 from eval import detections as eval_detections
 from eval import floorplan as eval_floorplan
 from eval import objects as eval_objects
-from pipelines.detections import detect_config, refine_config
+from pipelines.detections import detect_config, refine_config, refine_stage
 from pipelines.detections.runners import architectures
 from pipelines.floorplan import config as floorplan_config
+from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.config import ConfigSpec, Param
 from pipelines.io.importers import IMPORTERS
+from pipelines.io.inputs import DETECTIONS_INPUT, SCAN, SCAN_DETECTIONS, Input
 from pipelines.io.stage import StageResult
+from pipelines.objects import stage as objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.config import BACKEND_BOXES
 from pipelines.runner import stages
@@ -40,10 +46,10 @@ class StageConfig:
 class StageDef:
     """One stage of the registry (see the module docstring).
 
-    `needs`: stages that must be in the pipeline and run first; `after`: stages that run first when
-    the pipeline has them. `report`: the stage writes report.json, whose numbers go into the history;
-    `headline`: its keys that reports plot. `paths`: options that are file paths (relative ones are
-    taken from the pipeline file's folder).
+    `inputs`: the artifact kinds it reads; `outputs`: the kinds it writes, into OUT/`folder` (kinds of
+    the scan, pipelines/io/inputs.in_scan, into the working scan). `report`: the stage writes
+    report.json, whose numbers go into the history; `headline`: its keys that reports plot. `paths`:
+    options that are file paths (relative ones are taken from the pipeline file's folder).
     """
 
     name: str
@@ -53,8 +59,9 @@ class StageDef:
     options: ConfigSpec = field(default_factory=dict)
     required: tuple[str, ...] = ()
     paths: tuple[str, ...] = ()
-    needs: tuple[str, ...] = ()
-    after: tuple[str, ...] = ()
+    inputs: tuple[Input, ...] = ()
+    outputs: tuple[str, ...] = ()
+    folder: str | None = None
     report: bool = False
     headline: tuple[str, ...] = ()
 
@@ -67,8 +74,6 @@ def _objects_config(options: Mapping[str, Any]) -> StageConfig:
     backend = get_backend(options["backend"])
     return StageConfig(backend.config, backend.presets, backend.default_preset, {"backend": backend.name})
 
-
-_PREPARE = ("import", "detect")
 
 STAGES: dict[str, StageDef] = {
     s.name: s
@@ -88,6 +93,7 @@ STAGES: dict[str, StageDef] = {
                 ),
             },
             required=("format",),
+            outputs=(SCAN,),
         ),
         StageDef(
             "detect",
@@ -101,37 +107,44 @@ STAGES: dict[str, StageDef] = {
             },
             required=("model", "arch"),
             paths=("model", "labels"),
-            after=("import",),
+            inputs=(Input(SCAN),),
+            outputs=(SCAN_DETECTIONS,),
         ),
         StageDef(
             "refine-detections",
             "spatio-temporal refinement of the scan's detections → OUT/detections/",
             stages.run_refine,
             _static(refine_config.CONFIG, refine_config.PRESETS),
-            after=_PREPARE,
+            inputs=refine_stage.INPUTS,
+            outputs=refine_stage.OUTPUTS,
+            folder=refine_stage.STAGE,
         ),
         StageDef(
             "floorplan",
-            "Sigma-FP floor plan → OUT/floorplan/",
+            "Sigma-FP floor plan → OUT/floorplan/ (wall masks from OUT/detections when refined)",
             stages.run_floorplan,
             _static(floorplan_config.CONFIG, floorplan_config.PRESETS),
-            after=_PREPARE,
+            inputs=floorplan_stage.INPUTS,
+            outputs=floorplan_stage.OUTPUTS,
+            folder=floorplan_stage.STAGE,
         ),
         StageDef(
             "objects",
-            "object instance map of the scan's detections → OUT/objects/ (walls from OUT/floorplan)",
+            "object instance map of the detections (OUT/detections when refined, else the scan's) →"
+            " OUT/objects/ (walls from OUT/floorplan)",
             stages.run_objects,
             _objects_config,
             options={"backend": Param(BACKEND_BOXES, "object primitive", tuple(BACKENDS))},
-            after=(*_PREPARE, "floorplan"),
+            inputs=objects_stage.INPUTS,
+            outputs=objects_stage.OUTPUTS,
+            folder=objects_stage.STAGE,
         ),
         StageDef(
             "eval-floorplan",
             "OUT/floorplan against gt/floorplan.json → OUT/eval/floorplan/",
             stages.run_eval_floorplan,
             _static({}),
-            needs=("floorplan",),
-            after=("import",),
+            inputs=(Input(floorplan_stage.STAGE), Input(SCAN)),
             report=True,
             headline=eval_floorplan.HEADLINE_KEYS,
         ),
@@ -140,7 +153,7 @@ STAGES: dict[str, StageDef] = {
             "OUT/detections (or the scan's own detections) against the truth → OUT/eval/detections/",
             stages.run_eval_detections,
             _static(eval_detections.CONFIG),
-            after=(*_PREPARE, "refine-detections"),
+            inputs=(DETECTIONS_INPUT, Input(SCAN)),
             report=True,
             headline=eval_detections.HEADLINE_KEYS,
         ),
@@ -149,8 +162,7 @@ STAGES: dict[str, StageDef] = {
             "OUT/objects against gt/ → OUT/eval/objects/",
             stages.run_eval_objects,
             _static(eval_objects.CONFIG),
-            needs=("objects",),
-            after=("import",),
+            inputs=(Input(objects_stage.STAGE), Input(SCAN)),
             report=True,
             headline=eval_objects.HEADLINE_KEYS,
         ),

@@ -95,7 +95,9 @@ def run_scan(
 ) -> ScanRun:
     """Run the pipeline's stages on SOURCE into OUT; `scan` names it in the result and the history."""
     t0 = time.perf_counter()
-    ctx = RunContext(Path(source), Path(out), pipeline.names, progress or SilentProgress(), force, strict)
+    ctx = RunContext(
+        Path(source), Path(out), pipeline.names, progress or SilentProgress(), force, strict, pipeline.folders
+    )
     result = ScanRun(scan, str(source), str(out))
     notify = notify or (lambda *_: None)
     remove_stale(ctx)

@@ -22,6 +22,7 @@ from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import IMPORTERS
 from pipelines.io.importers.common import ImportOptions, import_scan
+from pipelines.io.inputs import DETECTIONS
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
@@ -75,13 +76,21 @@ def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult
 
 
 def run_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The floor plan, its wall masks from OUT/detections when the pipeline refines them."""
     scan = Scan.open(ctx.scan_root)
-    return floorplan_stage.run(scan, ctx.out, config, ctx.progress, strict=ctx.strict, force=ctx.force)
+    return floorplan_stage.run(
+        scan, ctx.out, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
+        force=ctx.force,
+    )  # fmt: skip
 
 
 def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The object map of OUT/detections when the pipeline refines them, else of the scan's own."""
     scan = Scan.open(ctx.scan_root)
-    return objects_stage.run(scan, ctx.out, config, ctx.progress, strict=ctx.strict, force=ctx.force)
+    return objects_stage.run(
+        scan, ctx.out, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
+        force=ctx.force,
+    )  # fmt: skip
 
 
 @contextmanager
@@ -109,8 +118,7 @@ def run_eval_floorplan(ctx: RunContext, options: Options, config: Config) -> Sta
 
 def run_eval_detections(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """eval.detections of OUT/detections (when the pipeline refines) or of the scan's own detections."""
-    refined = "refine-detections" in ctx.stages
-    pred = ctx.out / refine_stage.STAGE if refined else ctx.scan_root
+    pred = ctx.upstream(DETECTIONS) or ctx.scan_root
     with _eval_output(ctx, eval_detections.TASK, config, pred) as st:
         if not st.up_to_date:
             report = eval_detections.evaluate(pred, ctx.scan_root, config)

@@ -1,5 +1,5 @@
-"""Pipeline files: stage order from the registry's dependencies, configuration resolved and checked,
-fingerprints that change exactly with what a stage's artifacts depend on."""
+"""Pipeline files: stage order derived from what the stages declare they read and write, configuration
+resolved and checked, fingerprints that change exactly with what a stage's artifacts depend on."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import pytest
 
 from pipelines.errors import ConfigError
 from pipelines.floorplan.config import CONFIG as FLOORPLAN_CONFIG
-from pipelines.runner.order import dependency_order
+from pipelines.io.inputs import in_scan
+from pipelines.runner.order import dependency_order, predecessors
 from pipelines.runner.pipeline_file import load_pipeline
 from pipelines.runner.registry import STAGES
 
@@ -20,13 +21,50 @@ def write(tmp_path: Path, text: str) -> Path:
     return path
 
 
-def test_registry_dependencies_name_registered_stages_and_form_no_cycle() -> None:
+def test_registry_inputs_have_producers_and_form_no_cycle() -> None:
+    written = {kind for stage in STAGES.values() for kind in stage.outputs}
     for stage in STAGES.values():
-        assert set(stage.needs) | set(stage.after) <= set(STAGES), stage.name
+        for inp in stage.inputs:  # every kind read is written by a stage or lives in the scan
+            assert in_scan(inp.kind) or inp.kind in written, (stage.name, inp.kind)
+            assert inp.fallback is None or in_scan(inp.fallback) or inp.fallback in written
         assert set(stage.required) <= set(stage.options) and set(stage.paths) <= set(stage.options)
-    order = dependency_order(list(reversed(STAGES)), STAGES, Path("x"))
+        assert (stage.folder is None) == all(in_scan(k) for k in stage.outputs), stage.name
+    names = list(reversed(STAGES))
+    order = dependency_order(names, STAGES, Path("x"))
     for i, name in enumerate(order):
-        assert set(STAGES[name].needs) | set(STAGES[name].after) <= set(order[:i]), name
+        assert predecessors(STAGES[name], names, STAGES) <= set(order[:i]), name
+
+
+@pytest.mark.parametrize(
+    ("stages", "edges"),
+    [  # (stage, what it reads from): derived from the declared inputs
+        (
+            ["objects", "floorplan", "refine-detections", "detect"],
+            {"refine-detections": {"detect"}, "floorplan": {"refine-detections"},
+             "objects": {"refine-detections", "floorplan"}},
+        ),
+        (
+            ["objects", "floorplan", "detect", "eval-detections"],
+            {"floorplan": {"detect"}, "objects": {"detect", "floorplan"}, "eval-detections": {"detect"}},
+        ),
+        (["eval-detections", "refine-detections"], {"eval-detections": {"refine-detections"}}),
+        (["objects", "import"], {"objects": {"import"}}),
+    ],
+)  # fmt: skip
+def test_what_a_stage_reads_comes_from_the_pipeline_stages_writing_it(
+    stages: list[str], edges: dict[str, set[str]]
+) -> None:
+    for name, before in edges.items():
+        assert predecessors(STAGES[name], stages, STAGES) == before, name
+
+
+def test_refined_detections_reach_objects_and_floorplan_only_when_refine_is_in_the_pipeline(
+    tmp_path: Path,
+) -> None:
+    refined = load_pipeline(write(tmp_path, 'stages = ["objects", "refine-detections"]'))
+    assert refined.folders == {"detections": "detections", "objects": "objects"}
+    raw = load_pipeline(write(tmp_path, 'stages = ["objects", "floorplan"]'))
+    assert "detections" not in raw.folders
 
 
 def test_stages_run_in_dependency_order_whatever_the_file_order(tmp_path: Path) -> None:
@@ -78,6 +116,7 @@ def test_fingerprints_follow_the_stages_each_one_depends_on(tmp_path: Path) -> N
     [
         ('stages = ["floorplan", "mapping"]', "unknown stage 'mapping' (valid stages: import,"),
         ('stages = ["eval-floorplan"]', "stage 'eval-floorplan' needs 'floorplan' in `stages`"),
+        ('stages = ["eval-objects"]', "stage 'eval-objects' needs 'objects' in `stages` (it reads objects)"),
         ("stages = []", "`stages` must be a non-empty list"),
         ('stages = ["floorplan", "floorplan"]', "listed twice"),
         ('stages = ["floorplan"]\n[objects]\n', "unknown key or section 'objects'"),
