@@ -15,11 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipelines.errors import BadInputError
+from pipelines.io.scan_format import DETECTIONS_PARQUET
 
 SCAN = "scan"
 SCAN_DETECTIONS = "scan.detections"
 DETECTIONS = "detections"  # OUT/detections/ (refine-detections)
-DETECTIONS_TABLE = "detections.parquet"
 
 
 def in_scan(kind: str) -> bool:
@@ -30,17 +30,16 @@ def in_scan(kind: str) -> bool:
 @dataclass(frozen=True)
 class Input:
     """One artifact kind a stage reads. `optional`: the stage runs without it; `fallback`: the kind read
-    when no stage of the pipeline writes `kind` (refined detections → the scan's own); `option`: the
-    CLI option naming an explicit folder (`--detections`)."""
+    when no stage of the pipeline writes `kind` (refined detections → the scan's own; the stage's
+    command names an explicit folder with an option, `--detections`)."""
 
     kind: str
     optional: bool = False
     fallback: str | None = None
-    option: str | None = None
 
 
 # objects (both backends) and floorplan: refined detections when a stage wrote them, else the scan's
-DETECTIONS_INPUT = Input(DETECTIONS, optional=True, fallback=SCAN_DETECTIONS, option="detections")
+DETECTIONS_INPUT = Input(DETECTIONS, optional=True, fallback=SCAN_DETECTIONS)
 
 
 @dataclass(frozen=True)
@@ -60,7 +59,7 @@ class DetectionsSource:
 
     @classmethod
     def of_scan(cls, scan_root: Path) -> DetectionsSource:
-        return cls(Path(scan_root) / DETECTIONS_TABLE)
+        return cls(Path(scan_root) / DETECTIONS_PARQUET)
 
     @classmethod
     def locate(cls, path: str | Path) -> DetectionsSource:
@@ -68,10 +67,10 @@ class DetectionsSource:
         OUT holding detections/; BadInputError naming `path` otherwise."""
         path = Path(path)
         for folder in (path, path / DETECTIONS):
-            if (folder / DETECTIONS_TABLE).is_file():
-                return cls(folder / DETECTIONS_TABLE)
+            if (folder / DETECTIONS_PARQUET).is_file():
+                return cls(folder / DETECTIONS_PARQUET)
         raise BadInputError(
-            path, f"no {DETECTIONS_TABLE} here nor in {DETECTIONS}/ (give OUT/detections or its OUT)"
+            path, f"no {DETECTIONS_PARQUET} here nor in {DETECTIONS}/ (give OUT/detections or its OUT)"
         )
 
     @classmethod
@@ -80,10 +79,6 @@ class DetectionsSource:
         if isinstance(given, DetectionsSource):
             return given
         return cls.of_scan(scan_root) if given is None else cls.locate(given)
-
-    def is_scan(self, scan_root: Path) -> bool:
-        """Whether these are the scan's own detections."""
-        return self.root.absolute() == Path(scan_root).absolute()
 
     def artifact(self) -> Path | None:
         """How a manifest's `artifacts` names the source: the table, None when there is none."""

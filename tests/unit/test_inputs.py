@@ -17,10 +17,10 @@ def test_a_source_is_the_scans_own_or_located_from_out_or_its_detections_folder(
     (out / "detections").mkdir(parents=True)
     (out / "detections" / "detections.parquet").write_bytes(b"")
     own = DetectionsSource.resolve(None, scan)
-    assert own.table == scan / "detections.parquet" and own.is_scan(scan) and own.artifact() is None
+    assert own.table == scan / "detections.parquet" and own.root == scan and own.artifact() is None
     for given in (out, out / "detections"):
         src = DetectionsSource.resolve(given, scan)
-        assert src.root == out / "detections" and not src.is_scan(scan)
+        assert src.root == out / "detections" and src.artifact() == src.table
         assert src.mask_path("masks/000001_000.png") == out / "detections" / "masks" / "000001_000.png"
     with pytest.raises(BadInputError) as err:
         DetectionsSource.locate(scan)
