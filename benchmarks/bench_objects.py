@@ -17,12 +17,15 @@
    stage's pixel thresholds are expressed at 640×480 and scale with the image.
    Both presets also map the same sessions after `semmap refine-poses` (docs/poses.md), scored the same
    way against the same truth: `given` and `refined` in the results, each with its own targets.
+   And both map session 1 from the refined detections (`semmap refine-detections`, then `semmap objects
+   --detections OUT/detections`; docs/refine-detections.md), scored the same way: `detections` in the results
+   holds the session-1 figures from the raw detections (the `given` ones) next to the refined ones.
 2. Speed: the `ltc` stage on a 640×480 scan of SPEED_FRAMES frames: frames/s of its frame loop without
    the time it waited for decoded images, the per-step breakdown of its manifest timings, and the
    decode-only rate of the same reader (the floor every stage is measured against).
 Eval figures come from `eval.objects.evaluate` (docs/eval-objects.md). Sizes can be changed for a
-quick look with SEMMAP_BENCH_OBJ_WIDTH, _HEIGHT, _FPS, _SPEED_FRAMES; SEMMAP_BENCH_OBJ_DIR keeps (and
-reuses) the generated scans.
+quick look with SEMMAP_BENCH_OBJ_WIDTH, _HEIGHT, _FPS, _SPEED_FRAMES, the scenes with _PRESETS and
+_SEEDS (comma-separated); SEMMAP_BENCH_OBJ_DIR keeps (and reuses) the generated scans.
 """
 
 from __future__ import annotations
@@ -35,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-PRESETS = ("home3", "home-manhattan", "home-free")
-SEEDS = (0, 1, 2)
+PRESETS = tuple(os.environ.get("SEMMAP_BENCH_OBJ_PRESETS", "home3,home-manhattan,home-free").split(","))
+SEEDS = tuple(int(s) for s in os.environ.get("SEMMAP_BENCH_OBJ_SEEDS", "0,1,2").split(","))
 METHODS = ("ltc", "naive")
 WIDTH = int(os.environ.get("SEMMAP_BENCH_OBJ_WIDTH", 320))
 HEIGHT = int(os.environ.get("SEMMAP_BENCH_OBJ_HEIGHT", 240))
@@ -84,8 +87,11 @@ def _synth(out: Path, preset: str, seed: int, overrides: list[str]) -> Path:
     return out
 
 
-def _map(scan: Path, out: Path, preset: str, map_dir: Path | None = None) -> dict:
-    """`semmap objects SCAN OUT --preset PRESET [--map MAP]` through the Python API: its manifest."""
+def _map(
+    scan: Path, out: Path, preset: str, map_dir: Path | None = None, detections: Path | None = None
+) -> dict:
+    """`semmap objects SCAN OUT --preset PRESET [--map MAP] [--detections DETS]` through the Python
+    API: its manifest."""
     from pipelines.io.artifacts import read_manifest
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
@@ -95,7 +101,9 @@ def _map(scan: Path, out: Path, preset: str, map_dir: Path | None = None) -> dic
     from pipelines.objects.stage import run
 
     config = resolve_config(CONFIG, OBJECT_PRESETS, preset)
-    result = run(Scan.open(scan), out, config, SilentProgress(), map_dir=map_dir, force=True)
+    result = run(
+        Scan.open(scan), out, config, SilentProgress(), detections=detections, map_dir=map_dir, force=True
+    )
     return read_manifest(result.out_dir) or {}
 
 
@@ -155,6 +163,18 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     return dst, {**errors, "seconds": time.perf_counter() - t0}
 
 
+def _refined_detections(scan: Path) -> Path:
+    """`semmap refine-detections SCAN SCAN-refdet` (kept when it exists, default preset): its OUT."""
+    from pipelines.detections.refine_config import CONFIG
+    from pipelines.detections.refine_stage import run
+    from pipelines.io.config import resolve_config
+    from pipelines.io.scan_reader import Scan
+
+    out = scan.parent / f"{scan.name}-refdet"
+    run(Scan.open(scan), out, resolve_config(CONFIG))
+    return out
+
+
 def _poses(path: Path) -> np.ndarray:
     import pyarrow.parquet as pq
 
@@ -195,7 +215,32 @@ def _scene(work: Path, name: str, preset: str, seed: int, seconds: dict) -> dict
             }
             seconds[f"map_{method}"] += t1 - t0
             seconds["eval"] += time.perf_counter() - t1
+    t0 = time.perf_counter()
+    dets = _refined_detections(root / "session1")
+    seconds["refine_detections"] += time.perf_counter() - t0
+    out["refined_detections"] = {}
+    for method in METHODS:
+        o1 = work / f"out-{name}-refdet-{method}-s1"
+        _map(root / "session1", o1, method, detections=dets)
+        out["refined_detections"][method] = {"s1": _scores(o1, root / "session1")}
     return out
+
+
+def _detections_summary(scenes: dict) -> dict:
+    """Session-1 means over the scenes per preset from the raw detections (the given poses' maps) and
+    from the refined ones, and refined − raw."""
+    result: dict = {}
+    for method in METHODS:
+        raw = [sc["given"][method]["s1"] for sc in scenes.values()]
+        ref = [sc["refined_detections"][method]["s1"] for sc in scenes.values()]
+        raw_mean, ref_mean = (
+            {k: _mean(raw, k) for k in ACCURACY_KEYS},
+            {k: _mean(ref, k) for k in ACCURACY_KEYS},
+        )
+        delta = {k: None if raw_mean[k] is None or ref_mean[k] is None else ref_mean[k] - raw_mean[k]
+                 for k in ACCURACY_KEYS}  # fmt: skip
+        result[method] = {"raw": raw_mean, "refined": ref_mean, "refined_minus_raw": delta}
+    return result
 
 
 def _summary(scenes: dict, poses: str) -> dict:
@@ -235,7 +280,8 @@ def _summary(scenes: dict, poses: str) -> dict:
 
 
 def _accuracy(work: Path) -> dict:
-    seconds = dict.fromkeys(("synth", "refine_poses", *(f"map_{m}" for m in METHODS), "eval"), 0.0)
+    steps = ("synth", "refine_poses", "refine_detections", *(f"map_{m}" for m in METHODS), "eval")
+    seconds = dict.fromkeys(steps, 0.0)
     scenes = {f"{p}-{s}": _scene(work, f"{p}-{s}", p, s, seconds) for p in PRESETS for s in SEEDS}
     errors = [sc["pose_errors"] for sc in scenes.values()]
     return {
@@ -247,6 +293,7 @@ def _accuracy(work: Path) -> dict:
         "pose_errors_session1": {k: _mean(errors, k) for k in errors[0]},
         "given": _summary(scenes, "given"),
         "refined": _summary(scenes, "refined"),
+        "detections": _detections_summary(scenes),
         "seconds": seconds,
     }
 
