@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
-from pipelines.io.frames import FrameLoop, skipped_warnings
+from pipelines.io.frames import FrameLoop, skipped_warnings, tick
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -86,12 +86,12 @@ class Localizer:
         t = time.perf_counter()
         if c["detector"] == m.descriptor and not c["adapt_keypoints"]:
             kps, desc = detect_and_describe(gray, c["detector"], c["max_keypoints"])  # one pass
-            t = _tick(r, "detect", t)
+            t = tick(r.times, "detect", t)
         else:
             kps = query_keypoints(gray, c["detector"], c["max_keypoints"], c["adapt_keypoints"])
-            t = _tick(r, "detect", t)
+            t = tick(r.times, "detect", t)
             kps, desc = describe(gray, kps, m.descriptor)
-            t = _tick(r, "describe", t)
+            t = tick(r.times, "describe", t)
         r.keypoints = len(kps)
         if len(kps) < c["min_matches"]:
             r.reason = (
@@ -101,22 +101,22 @@ class Localizer:
         q_region = None
         if depth is not None and c["matcher"] == "coplamatch":
             q_region = query_planes(kps.xy, depth, self.camera, c)
-            t = _tick(r, "query_planes", t)
+            t = tick(r.times, "query_planes", t)
         dq = unit(desc, m.descriptor)
         order, _ = rank(vlad(dq, m.vocabulary), self.kf_vlad, c["top_k"])
         r.retrieved = [int(m.kf_frame[k]) for k in order]
         rows = np.concatenate([np.arange(self.start[k], self.start[k + 1]) for k in order])
         cand = Candidates(rows, m.pt_keyframe[rows], m.pt_plane[rows], m.pt_xy[rows], m.unit_desc[rows])
-        t = _tick(r, "retrieval", t)
+        t = tick(r.times, "retrieval", t)
         sim = Similarity(dq @ cand.desc.T)
         if c["matcher"] == "coplamatch":
             matches = match_coplamatch(sim, kps.xy, cand, c, q_region)
         else:
             matches = match_nn(sim, cand, c["ratio"] if c["matcher"] == "ratio" else None)
         r.matches, r.planes = len(matches.query), matches.hypotheses
-        t = _tick(r, "match", t)
+        t = tick(r.times, "match", t)
         self._pose(r, kps.xy, cand, matches)
-        _tick(r, "pose", t)
+        tick(r.times, "pose", t)
         return r
 
     def _pose(self, r: QueryResult, q_xy: np.ndarray, cand: Candidates, matches: Matches) -> None:
@@ -172,12 +172,6 @@ def query_planes(xy: np.ndarray, depth: np.ndarray, camera: PinholeCamera, confi
     out = np.full(len(xy), -1, np.int32)
     out[keep] = label
     return out
-
-
-def _tick(r: QueryResult, step: str, t0: float) -> float:
-    t1 = time.perf_counter()
-    r.times[step] += t1 - t0
-    return t1
 
 
 def check_compatible(m: LocalMap, map_path: Path, config: dict) -> None:

@@ -17,6 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from pipelines.core.categorical import bhattacharyya_coefficient
+from pipelines.io.frames import tick
 from pipelines.objects.boxes.association import associate
 from pipelines.objects.boxes.faces import faces_from_corners
 from pipelines.objects.boxes.fusion import BoxObject, fuse_observation, missed, new_object
@@ -66,11 +67,6 @@ class BoxMapper:
         self.floor = FloorEstimate()
         self._floor_rays: np.ndarray | None = None
 
-    def _tick(self, step: str, t0: float) -> float:
-        t1 = time.perf_counter()
-        self.timings[step] += t1 - t0
-        return t1
-
     def step(self, frame: int, view: FrameView, dets: FrameDetections) -> None:
         """Update the map with one frame's detections."""
         cfg = self.config
@@ -87,10 +83,10 @@ class BoxMapper:
             self.counts["observations" if obs is not None else "dropped_detections"] += 1
             if obs is not None:
                 observations.append(obs)
-        t = self._tick("observe", t)
+        t = tick(self.timings, "observe", t)
         active = [o for o in self.objects.values() if o.active]
         pairs = associate(observations, active, cfg)
-        t = self._tick("associate", t)
+        t = tick(self.timings, "associate", t)
         matched = np.zeros(len(active), bool)
         used = set()
         for i, j in pairs:
@@ -106,14 +102,14 @@ class BoxMapper:
                 self.next_id += 1
                 self.counts["started"] += 1
         self.counts["matched"] += len(pairs)
-        t = self._tick("fuse", t)
+        t = tick(self.timings, "fuse", t)
         if cfg["nondetection"] and active:
             self._nondetections(active, matched, view, dets)
-        t = self._tick("nondetection", t)
+        t = tick(self.timings, "nondetection", t)
         self.frames += 1
         if cfg["merge"] and self.frames % cfg["merge_every"] == 0:
             self.counts["merged"] += merge_duplicates(self.objects, cfg)
-        self._tick("merge", t)
+        tick(self.timings, "merge", t)
 
     def _nondetections(
         self, active: list[BoxObject], matched: np.ndarray, view: FrameView, dets: FrameDetections
@@ -138,7 +134,7 @@ class BoxMapper:
         t = time.perf_counter()
         if self.config["merge"]:
             self.counts["merged"] += merge_duplicates(self.objects, self.config)
-        self._tick("merge", t)
+        tick(self.timings, "merge", t)
         out: list[MapObject] = list(self.kept)
         for obj in self.objects.values():
             if obj.instance in self.previous or obj.observations >= self.config["min_observations"]:
