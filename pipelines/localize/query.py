@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.frames import FrameLoop, skipped_warnings, tick
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -85,12 +86,12 @@ class Localizer:
         t = time.perf_counter()
         if c["detector"] == m.descriptor and not c["adapt_keypoints"]:
             kps, desc = detect_and_describe(gray, c["detector"], c["max_keypoints"])  # one pass
-            t = _tick(r, "detect", t)
+            t = tick(r.times, "detect", t)
         else:
             kps = query_keypoints(gray, c["detector"], c["max_keypoints"], c["adapt_keypoints"])
-            t = _tick(r, "detect", t)
+            t = tick(r.times, "detect", t)
             kps, desc = describe(gray, kps, m.descriptor)
-            t = _tick(r, "describe", t)
+            t = tick(r.times, "describe", t)
         r.keypoints = len(kps)
         if len(kps) < c["min_matches"]:
             r.reason = (
@@ -100,22 +101,22 @@ class Localizer:
         q_region = None
         if depth is not None and c["matcher"] == "coplamatch":
             q_region = query_planes(kps.xy, depth, self.camera, c)
-            t = _tick(r, "query_planes", t)
+            t = tick(r.times, "query_planes", t)
         dq = unit(desc, m.descriptor)
         order, _ = rank(vlad(dq, m.vocabulary), self.kf_vlad, c["top_k"])
         r.retrieved = [int(m.kf_frame[k]) for k in order]
         rows = np.concatenate([np.arange(self.start[k], self.start[k + 1]) for k in order])
         cand = Candidates(rows, m.pt_keyframe[rows], m.pt_plane[rows], m.pt_xy[rows], m.unit_desc[rows])
-        t = _tick(r, "retrieval", t)
+        t = tick(r.times, "retrieval", t)
         sim = Similarity(dq @ cand.desc.T)
         if c["matcher"] == "coplamatch":
             matches = match_coplamatch(sim, kps.xy, cand, c, q_region)
         else:
             matches = match_nn(sim, cand, c["ratio"] if c["matcher"] == "ratio" else None)
         r.matches, r.planes = len(matches.query), matches.hypotheses
-        t = _tick(r, "match", t)
+        t = tick(r.times, "match", t)
         self._pose(r, kps.xy, cand, matches)
-        _tick(r, "pose", t)
+        tick(r.times, "pose", t)
         return r
 
     def _pose(self, r: QueryResult, q_xy: np.ndarray, cand: Candidates, matches: Matches) -> None:
@@ -173,12 +174,6 @@ def query_planes(xy: np.ndarray, depth: np.ndarray, camera: PinholeCamera, confi
     return out
 
 
-def _tick(r: QueryResult, step: str, t0: float) -> float:
-    t1 = time.perf_counter()
-    r.times[step] += t1 - t0
-    return t1
-
-
 def check_compatible(m: LocalMap, map_path: Path, config: dict) -> None:
     """Refuse a query configuration whose descriptors cannot be compared with the map's."""
     where = map_dir(map_path) / MAP_JSON
@@ -231,33 +226,28 @@ def run(
         loc = Localizer(m, queries.camera, config)
         results: list[QueryResult] = []
         use_depth = uses_query_depth(config, queries)
-        progress.start(len(rows), "queries")
-        for frame in queries.iter_frames(
-            indices=rows,
-            depth=use_depth,
-            strict=strict,
-            on_skip=lambda e: progress.warn(str(e)),
-            max_skipped_share=config["max_skipped_share"],
-        ):
-            if frame.rgb is None:
-                results.append(QueryResult(frame.frame, reason="no image"))
-            else:
-                gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
-                results.append(loc.localize(gray, frame.frame, frame.depth if use_depth else None))
-            progress.advance()
-        progress.finish()
+        loop = FrameLoop(
+            queries, progress, "queries", config["max_skipped_share"], strict=strict, total=len(rows)
+        )
+        with loop:
+            for frame in loop.frames(rgb=True, depth=use_depth, indices=rows):
+                if frame.rgb is None:
+                    results.append(QueryResult(frame.frame, reason="no image"))
+                else:
+                    gray = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2GRAY)
+                    results.append(loc.localize(gray, frame.frame, frame.depth if use_depth else None))
         pq.write_table(poses_table(results), st.dir / POSES)
         times = np.array([sum(r.times.values()) for r in results]) if results else np.zeros(1)
         st.counts.update({
             "queries": len(results), "localized": sum(r.localized for r in results),
-            "skipped_frames": len(queries.skipped), "detector": config["detector"],
+            "skipped_frames": loop.skipped, "detector": config["detector"],
             "descriptor": m.descriptor, "matcher": config["matcher"],
             "adapt_keypoints": config["adapt_keypoints"], "query_depth": use_depth,
             "median_time_s": round(float(np.median(times)), 4),
         })  # fmt: skip
         for s in _STEPS:
             st.timings_s[s] = round(sum(r.times[s] for r in results), 4)
-        st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in queries.skipped)
+        st.warnings.extend(skipped_warnings(queries))
     return st.result
 
 

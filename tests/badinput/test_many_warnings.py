@@ -13,6 +13,8 @@ from pipelines.io.stage import SHOWN_WARNINGS, WARNINGS_FILE
 from tests.badinput.helpers import frame_file, garbage, run_cli
 
 BROKEN = 25
+# 25 of 30 broken is past the default max_skipped_share (0.5): allowed here, where the warnings are the point
+MOST_BROKEN_OK = ("--set", "max_skipped_share=1")
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +29,7 @@ def scan(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_warnings_past_the_first_20_are_summarized(scan: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
-    result = run_cli("floorplan", scan, out)
+    result = run_cli("floorplan", scan, out, *MOST_BROKEN_OK)
     assert result.exit_code == 0, result.output
     lines = result.stderr.splitlines()
     full = out / "floorplan" / WARNINGS_FILE
@@ -50,8 +52,8 @@ def test_warnings_past_the_first_20_are_summarized(scan: Path, tmp_path: Path) -
 def test_json_carries_the_first_20_the_total_and_the_file(rerun: bool, scan: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     if rerun:
-        assert run_cli("floorplan", scan, out, "-q").exit_code == 0
-    result = run_cli("floorplan", scan, out, "--json")
+        assert run_cli("floorplan", scan, out, *MOST_BROKEN_OK, "-q").exit_code == 0
+    result = run_cli("floorplan", scan, out, *MOST_BROKEN_OK, "--json")
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     full = out / "floorplan" / WARNINGS_FILE
@@ -63,5 +65,5 @@ def test_json_carries_the_first_20_the_total_and_the_file(rerun: bool, scan: Pat
 
 
 def test_quiet_prints_no_warning(scan: Path, tmp_path: Path) -> None:
-    result = run_cli("floorplan", scan, tmp_path / "out", "-q")
+    result = run_cli("floorplan", scan, tmp_path / "out", *MOST_BROKEN_OK, "-q")
     assert result.exit_code == 0 and result.stderr == ""
