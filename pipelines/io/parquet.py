@@ -25,7 +25,10 @@ def read_table(
     if not path.is_file():
         raise BadInputError(path, missing)
     try:
-        table = pq.read_table(path)
+        # ParquetFile, not pq.read_table: that one goes through pyarrow.dataset, whose import (with
+        # pandas) costs 0.4 s, most of `semmap validate`'s start-up
+        with pq.ParquetFile(path) as f:
+            table = f.read()
     except (OSError, pa.ArrowException) as exc:
         raise BadInputError(path, f"{unreadable} ({str(exc).splitlines()[0]})") from None
     absent = [c for c in columns if c not in table.column_names]
