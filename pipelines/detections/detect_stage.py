@@ -33,19 +33,19 @@ import numpy as np
 
 from pipelines import __version__
 from pipelines.detections.depth_masks import object_mask, pixel_range
-from pipelines.detections.mask_files import link_or_copy, mask_name, write_mask
 from pipelines.detections.runners import open_detector
 from pipelines.detections.runners.common import Detector, Kept, class_probs
 from pipelines.detections.runners.labels import label_map
 from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
+from pipelines.io.masks import link_or_copy, mask_name, write_mask
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Frame, Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.scan import MASKS_DIR
 
 STAGE = "detect"
-MASKS = "masks"
 _MASK_WRITERS = 2
 _MAX_PENDING_WRITES = 64
 # Main-thread steps of the frame loop, then the mask PNG encoding (pool threads, overlapping the loop).
@@ -181,7 +181,7 @@ def place_stuff(stuff: Detections, things: dict[int, int], scan_root: Path, stag
 def staging_folder(root: Path) -> Iterator[Path]:
     """A hidden folder inside the scan for the new files; removed on any error or Ctrl-C."""
     tmp = root / f".{STAGE}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    (tmp / MASKS).mkdir(parents=True)
+    (tmp / MASKS_DIR).mkdir(parents=True)
     try:
         yield tmp
     finally:
@@ -191,12 +191,12 @@ def staging_folder(root: Path) -> Iterator[Path]:
 def swap_in(staging: Path, root: Path) -> None:
     """Move the new masks/, detections.parquet and scan.json over the scan's, with Ctrl-C held off for
     the four renames so the three are never left out of step."""
-    old = root / f".{MASKS}.old-{uuid.uuid4().hex[:8]}"
+    old = root / f".{MASKS_DIR}.old-{uuid.uuid4().hex[:8]}"
     blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        if (root / MASKS).exists() or (root / MASKS).is_symlink():
-            (root / MASKS).rename(old)
-        (staging / MASKS).rename(root / MASKS)
+        if (root / MASKS_DIR).exists() or (root / MASKS_DIR).is_symlink():
+            (root / MASKS_DIR).rename(old)
+        (staging / MASKS_DIR).rename(root / MASKS_DIR)
         os.replace(staging / DETECTIONS_PARQUET, root / DETECTIONS_PARQUET)
         os.replace(staging / SCAN_JSON, root / SCAN_JSON)
     finally:
@@ -218,10 +218,11 @@ def output_folder(root: Path, out: Path, force: bool) -> Iterator[Path]:
             swap_in(tmp, root)
         return
     with atomic_directory(out, overwrite=force) as tmp:
-        (tmp / MASKS).mkdir()
+        (tmp / MASKS_DIR).mkdir()
         yield tmp
         for entry in root.iterdir():
-            if entry.name not in (MASKS, DETECTIONS_PARQUET, SCAN_JSON) and not entry.name.startswith("."):
+            replaced = entry.name in (MASKS_DIR, DETECTIONS_PARQUET, SCAN_JSON)
+            if not replaced and not entry.name.startswith("."):
                 os.symlink(entry.resolve(), tmp / entry.name)
 
 

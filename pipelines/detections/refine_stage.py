@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.detections.mask_files import link_or_copy, mask_name, read_mask, write_mask
 from pipelines.detections.propagation import MaskCrop, crop_mask
 from pipelines.detections.refiner import FrameInput, OutputRow, Refiner
 from pipelines.detections.smoothing import MergeCounts, TrackJoin, merge_frame
@@ -30,12 +29,14 @@ from pipelines.io.detections import (
     read_scan_detections,
     write_detections,
 )
+from pipelines.io.masks import link_or_copy, mask_name, read_mask, write_mask
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.scan import DETECTIONS, MASKS_DIR
 
 STAGE = "detections"
-TABLE = "detections.parquet"
+TABLE = DETECTIONS.name
 
 
 def load_input(scan: Scan) -> Detections:
@@ -54,7 +55,7 @@ class _Writer:
         self.size = (scan.camera.width, scan.camera.height)
         self.chunks: dict[int, Detections] = {}
         self.track_ids: np.ndarray | None = None  # output id of each row's track id (None: the same)
-        (out / "masks").mkdir()
+        (out / MASKS_DIR).mkdir()
 
     def _mask(self, frame: int, det: int, source: str | None, warped: MaskCrop | None) -> str:
         """The output mask path of a row: the input mask hard-linked, a re-proposal's written, or none."""

@@ -21,6 +21,7 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.core.depth_normals import organized_normals
 from pipelines.errors import BadInputError
 from pipelines.io.scan_format import check_stored_paths
+from pipelines.io.tables.scan import DETECTIONS
 
 WALL_LABEL = "wall"
 
@@ -57,7 +58,7 @@ class WallMasks:
     @classmethod
     def open(cls, scan_root: Path) -> WallMasks | None:
         """The scan's wall masks, or None when it has no detections or no wall segment in them."""
-        path = scan_root / "detections.parquet"
+        path = DETECTIONS.path(scan_root)
         if not path.is_file():
             return None
         masks = cls(scan_root, path)

@@ -4,12 +4,14 @@ One contract for every producer and consumer of detections: detector runners (`s
 spatio-temporal refinement (which adds the optional `track` and `source_det` columns), importers of
 detection-only datasets, the object stages and `semmap eval detections`.
 
-    dets = read_detections(scan.root / "detections.parquet", n_labels=len(scan.meta.labels))
+    dets = read_detections(DETECTIONS.path(scan.root), n_labels=len(scan.meta.labels))
     for frame, rows in dets.by_frame().items():
         things = dets.select(rows[dets.kind[rows] == "thing"])
-    write_detections(out / "detections.parquet", dets)
+    write_detections(DETECTIONS.path(out), dets)
 
-An empty `mask` string means the detection has no mask (detection-only input such as YOLO text files).
+The table's name, schema and column types are DETECTIONS of pipelines/io/tables/scan.py; mask files are
+named and encoded by pipelines/io/masks.py. An empty `mask` string means the detection has no mask
+(detection-only input such as YOLO text files).
 """
 
 from __future__ import annotations
@@ -22,13 +24,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError
-from pipelines.io.scan_format import (
-    DETECTIONS_COLUMN_TYPES,
-    DETECTIONS_SCHEMA,
-    FRAMES_PARQUET,
-    check_stored_paths,
-    column_type_problem,
-)
+from pipelines.io.scan_format import check_stored_paths
+from pipelines.io.tables.scan import DETECTIONS, FRAMES
 
 THING, STUFF = "thing", "stuff"
 NO_MASK = ""
@@ -117,17 +114,7 @@ def read_detections(path: Path, n_labels: int | None = None) -> Detections:
     `n_labels` (K, the scan's label count) checks the probability length; K values are padded with a
     zero `other` entry so every consumer sees K + 1.
     """
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise BadInputError(path, f"unreadable detections ({str(exc).splitlines()[0]})") from None
-    required = DETECTIONS_SCHEMA.names
-    missing = [c for c in required if c not in table.column_names]
-    if missing:
-        raise BadInputError(path, f"missing columns: {', '.join(missing)}")
-    problem = column_type_problem(table.schema, DETECTIONS_COLUMN_TYPES)
-    if problem is not None:
-        raise BadInputError(path, problem)
+    table = DETECTIONS.read(path, unreadable="unreadable detections")
     n = table.num_rows
     probs_col = table.column("probs").combine_chunks()
     lengths = set(np.diff(probs_col.offsets.to_numpy()).tolist()) if n else set()
@@ -211,12 +198,12 @@ def read_scan_detections(path: Path, n_labels: int, frame_ids: np.ndarray, missi
     dets = read_detections(path, n_labels=n_labels)
     unknown = np.setdiff1d(dets.frame, frame_ids)
     if len(unknown):
-        raise BadInputError(path, f"frame {unknown[0]} is not in {FRAMES_PARQUET}")
+        raise BadInputError(path, f"frame {unknown[0]} is not in {FRAMES.name}")
     return dets
 
 
 def detections_table(dets: Detections) -> pa.Table:
-    """The Arrow table of `dets`: DETECTIONS_SCHEMA, then the refine columns when present."""
+    """The Arrow table of `dets`: DETECTIONS' schema, then the refine columns when present."""
     n, k1 = dets.probs.shape
     columns = [
         pa.array(dets.frame, pa.int32()),
@@ -231,7 +218,7 @@ def detections_table(dets: Detections) -> pa.Table:
         pa.array(dets.mask.tolist(), pa.string()),
         pa.array(dets.kind.tolist(), pa.string()),
     ]
-    schema = DETECTIONS_SCHEMA
+    schema = DETECTIONS.schema
     for name in REFINE_COLUMNS:
         values = getattr(dets, name)
         if values is not None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,73 +17,35 @@ import pyarrow.compute as pc
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
+from pipelines.io.tables import ColumnTypes, column_type_problem
+from pipelines.io.tables.scan import DETECTIONS, DETECTIONS_COLUMN_TYPES, FORMAT, FRAMES, GT_DIR
+from pipelines.io.tables.scan import SCAN_JSON as _SCAN_JSON
 
-FORMAT = "semmap-scan/1"
-SCAN_JSON = "scan.json"
-FRAMES_PARQUET = "frames.parquet"
-DETECTIONS_PARQUET = "detections.parquet"
-GT_DIR = "gt"
+# The names of the scan format's files and their schemas are declared in io/tables/scan.py; these are
+# the short names the scan reader, writer and validator use.
+SCAN_JSON = _SCAN_JSON.name
+FRAMES_PARQUET, FRAMES_SCHEMA, FRAMES_COLUMN_TYPES = FRAMES.name, FRAMES.schema, FRAMES.column_types
+DETECTIONS_PARQUET, DETECTIONS_SCHEMA = DETECTIONS.name, DETECTIONS.schema
+__all__ = [
+    "DETECTIONS_COLUMN_TYPES",
+    "DETECTIONS_PARQUET",
+    "DETECTIONS_SCHEMA",
+    "FORMAT",
+    "FRAMES_COLUMN_TYPES",
+    "FRAMES_PARQUET",
+    "FRAMES_SCHEMA",
+    "GT_DIR",
+    "SCAN_JSON",
+    "ColumnTypes",
+    "ScanMeta",
+    "camera_problem",
+    "check_stored_paths",
+    "column_type_problem",
+]
 
 # A pose's rotation may deviate from orthonormal by at most this (max |R^T R - I|) in a scan folder.
 # Importers project onto SO(3) first, so stored poses are orthonormal to ~1e-15.
 POSE_RIGID_TOL = 1e-6
-
-FRAMES_SCHEMA = pa.schema(
-    [
-        pa.field("frame", pa.int32(), nullable=False),
-        pa.field("timestamp", pa.float64(), nullable=False),
-        pa.field("rgb", pa.string(), nullable=True),  # null: a frame without image (detection-only scans)
-        pa.field("depth", pa.string(), nullable=True),
-        pa.field("T_world_cam", pa.list_(pa.float64(), 16), nullable=False),
-        pa.field("pose_cov", pa.list_(pa.float64(), 36), nullable=True),
-    ]
-)
-
-
-def _is_string(t: pa.DataType) -> bool:
-    return pa.types.is_string(t) or pa.types.is_large_string(t)
-
-
-def _is_number(t: pa.DataType) -> bool:
-    return pa.types.is_floating(t) or pa.types.is_integer(t)
-
-
-def _is_number_list(t: pa.DataType) -> bool:
-    is_list = pa.types.is_list(t) or pa.types.is_fixed_size_list(t) or pa.types.is_large_list(t)
-    return is_list and _is_number(t.value_type)
-
-
-ColumnTypes = dict[str, tuple[Callable[[pa.DataType], bool], str]]
-
-# What each column's Arrow type must be (checked when present); an all-null optional column may
-# have the null type.
-FRAMES_COLUMN_TYPES: ColumnTypes = {
-    "frame": (pa.types.is_integer, "integer"),
-    "timestamp": (_is_number, "number"),
-    "rgb": (lambda t: _is_string(t) or pa.types.is_null(t), "string"),
-    "depth": (lambda t: _is_string(t) or pa.types.is_null(t), "string"),
-    "T_world_cam": (_is_number_list, "list of numbers"),
-    "pose_cov": (lambda t: _is_number_list(t) or pa.types.is_null(t), "list of numbers"),
-}
-DETECTIONS_COLUMN_TYPES: ColumnTypes = {
-    "frame": (pa.types.is_integer, "integer"),
-    "det": (pa.types.is_integer, "integer"),
-    "label": (_is_string, "string"),
-    "label_index": (pa.types.is_integer, "integer"),
-    "score": (_is_number, "number"),
-    "probs": (_is_number_list, "list of numbers"),
-    "box": (_is_number_list, "list of numbers"),
-    "mask": (_is_string, "string"),
-    "kind": (_is_string, "string"),
-}
-
-
-def column_type_problem(schema: pa.Schema, types: ColumnTypes) -> str | None:
-    """The first column of `schema` whose type is wrong, as a problem message, or None."""
-    for name, (ok, kind) in types.items():
-        if name in schema.names and not ok(schema.field(name).type):
-            return f"column {name} must be {kind}, got {schema.field(name).type}"
-    return None
 
 
 # A path stored in a table (frames.parquet rgb/depth, detections.parquet mask) names a file inside the
@@ -212,19 +174,3 @@ class ScanMeta:
 
     def save(self, path: Path) -> None:
         path.write_text(json.dumps(self.to_json(), indent=2) + "\n")
-
-
-# detections.parquet (docs/detections-format.md): things and stuff of a panoptic detector per frame.
-DETECTIONS_SCHEMA = pa.schema(
-    [
-        pa.field("frame", pa.int32(), nullable=False),
-        pa.field("det", pa.int32(), nullable=False),
-        pa.field("label", pa.string(), nullable=False),
-        pa.field("label_index", pa.int32(), nullable=False),
-        pa.field("score", pa.float32(), nullable=False),
-        pa.field("probs", pa.list_(pa.float32()), nullable=False),
-        pa.field("box", pa.list_(pa.float32(), 4), nullable=False),
-        pa.field("mask", pa.string(), nullable=False),
-        pa.field("kind", pa.string(), nullable=False),
-    ]
-)

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipelines.core.camera import PinholeCamera
-from pipelines.detections.mask_files import read_mask
 from pipelines.errors import BrokenFrameError
 from pipelines.io.detections import NO_MASK, THING, Detections, read_scan_detections
+from pipelines.io.masks import read_mask
 from pipelines.io.parallel import bounded_map, default_workers
 from pipelines.io.scan_reader import DEFAULT_MAX_SKIPPED_SHARE, Frame, Scan
 

@@ -38,19 +38,18 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 from scipy import ndimage
 
-from pipelines.io.scan_format import DETECTIONS_PARQUET, DETECTIONS_SCHEMA, GT_DIR
+from pipelines.io.detections import Detections, write_detections
+from pipelines.io.masks import encode_mask, mask_name
+from pipelines.io.tables.gt import DETECTIONS_TRUTH, OBJECT_VISIBILITY
+from pipelines.io.tables.scan import DETECTIONS
 
 if TYPE_CHECKING:
     from pipelines.io.scan_writer import ScanWriter
 
 OTHER = "other"
 STUFF_CLASSES: dict[int, str] = {1: "wall", 2: "floor", 3: "ceiling"}
-DETECTIONS_TRUTH_PARQUET = f"{GT_DIR}/detections_truth.parquet"
-OBJECT_VISIBILITY_PARQUET = f"{GT_DIR}/object_visibility.parquet"
 VGA_AREA = 640.0 * 480.0  # areas and lengths of the presets are pixels at 640×480, scaled with the image
 
 # Groups of COCO classes a detector mixes up; an object's confusable partners are the other members of
@@ -141,7 +140,6 @@ EDGE_DEPTH_STEP_M = 0.05  # depth step that counts as an edge for false-positive
 RUNNER_UP_SHARE = (0.5, 0.9)  # uniform share of the non-top mass that goes to the runner-up entry
 REST_ALPHA = 0.3  # Dirichlet concentration spreading the remaining mass over all other entries
 STUFF_SCORE = 1.0  # stuff segments carry no detection confidence
-PNG_OPTIONS = [cv2.IMWRITE_PNG_BILEVEL, 1, cv2.IMWRITE_PNG_COMPRESSION, 1]  # 1-bit masks, fast to encode
 
 
 @dataclass(frozen=True)
@@ -250,27 +248,6 @@ DETECTOR_PRESETS: dict[str, dict] = {
         stuff_min_area=0.005,
     ),
 }
-
-DETECTIONS_TRUTH_SCHEMA = pa.schema(
-    [
-        pa.field("frame", pa.int32(), nullable=False),
-        pa.field("det", pa.int32(), nullable=False),
-        pa.field("instance", pa.int32(), nullable=False),
-        pa.field("true_label", pa.string(), nullable=True),
-        pa.field("mask_iou", pa.float32(), nullable=True),
-    ]
-)
-OBJECT_VISIBILITY_SCHEMA = pa.schema(
-    [
-        pa.field("frame", pa.int32(), nullable=False),
-        pa.field("instance", pa.int32(), nullable=False),
-        pa.field("visible_area", pa.int32(), nullable=False),
-        pa.field("visible_fraction", pa.float32(), nullable=False),
-        pa.field("p_detect", pa.float32(), nullable=False),
-        pa.field("det", pa.int32(), nullable=False),
-        pa.field("box", pa.list_(pa.float32(), 4), nullable=False),
-    ]
-)
 
 
 @dataclass(frozen=True, slots=True)
@@ -466,10 +443,8 @@ class SimulatedDetector:
         noisy = self._perturb(rng, truth, self._radius(area, shape[0] * shape[1]))
         full = np.zeros(shape, np.uint8)
         full[sl][noisy] = 255
-        ok, png = cv2.imencode(".png", full, PNG_OPTIONS)
-        assert ok, "PNG encoding of a mask failed"
         iou = np.count_nonzero(noisy & truth) / np.count_nonzero(noisy | truth)
-        return png.tobytes(), self._box(rng, noisy, (sl[0].start, sl[1].start), shape), float(iou)
+        return encode_mask(full), self._box(rng, noisy, (sl[0].start, sl[1].start), shape), float(iou)
 
     # -- frames --------------------------------------------------------------------------------
     def detect(
@@ -620,53 +595,45 @@ class SimulatedDetector:
         """Write detections.parquet, masks/, gt/detections_truth.parquet and gt/object_visibility.parquet
         (with each visible object's true box, the evaluation's ground truth for detections)."""
         dets = self._dets
-        paths = [f"masks/{d.frame:06d}_{d.det:03d}.png" for d in dets]
+        paths = [mask_name(d.frame, d.det) for d in dets]
         for rel, d in zip(paths, dets, strict=True):
             writer.path(rel).write_bytes(d.png)
-        k1 = self.k + 1
-        probs = np.concatenate([d.probs for d in dets]) if dets else np.zeros(0, np.float32)
-        boxes = np.concatenate([d.box for d in dets]) if dets else np.zeros(0, np.float32)
-        frames = pa.array([d.frame for d in dets], pa.int32())
-        det_ids = pa.array([d.det for d in dets], pa.int32())
-        columns = [
-            frames,
-            det_ids,
-            pa.array([d.label for d in dets], pa.string()),
-            pa.array([d.label_index for d in dets], pa.int32()),
-            pa.array([d.score for d in dets], pa.float32()),
-            pa.ListArray.from_arrays(
-                pa.array(np.arange(len(dets) + 1, dtype=np.int32) * k1), pa.array(probs, pa.float32())
+        write_detections(
+            writer.path(DETECTIONS.name),
+            Detections(
+                frame=np.array([d.frame for d in dets], np.int32),
+                det=np.array([d.det for d in dets], np.int32),
+                label=np.array([d.label for d in dets], object),
+                label_index=np.array([d.label_index for d in dets], np.int32),
+                score=np.array([d.score for d in dets], np.float32),
+                probs=np.array([d.probs for d in dets], np.float32).reshape(len(dets), self.k + 1),
+                box=np.array([d.box for d in dets], np.float32).reshape(len(dets), 4),
+                mask=np.array(paths, object),
+                kind=np.array([d.kind for d in dets], object),
             ),
-            pa.FixedSizeListArray.from_arrays(pa.array(boxes, pa.float32()), 4),
-            pa.array(paths, pa.string()),
-            pa.array([d.kind for d in dets], pa.string()),
-        ]
-        pq.write_table(
-            pa.Table.from_arrays(columns, schema=DETECTIONS_SCHEMA), writer.path(DETECTIONS_PARQUET)
         )
-        truth = [
-            frames,
-            det_ids,
-            pa.array([d.instance for d in dets], pa.int32()),
-            pa.array([d.true_label for d in dets], pa.string()),
-            pa.array([d.mask_iou for d in dets], pa.float32()),
-        ]
-        pq.write_table(
-            pa.Table.from_arrays(truth, schema=DETECTIONS_TRUTH_SCHEMA), writer.path(DETECTIONS_TRUTH_PARQUET)
+        DETECTIONS_TRUTH.write(
+            {
+                "frame": [d.frame for d in dets],
+                "det": [d.det for d in dets],
+                "instance": [d.instance for d in dets],
+                "true_label": [d.true_label for d in dets],
+                "mask_iou": [d.mask_iou for d in dets],
+            },
+            writer.root,
         )
         vis = self._visible
-        visibility = [
-            pa.array([v[0] for v in vis], pa.int32()),
-            pa.array([v[1] for v in vis], pa.int32()),
-            pa.array([v[2] for v in vis], pa.int32()),
-            pa.array([v[3] for v in vis], pa.float32()),
-            pa.array([v[4] for v in vis], pa.float32()),
-            pa.array([-1 if v[5] is None else v[5].det for v in vis], pa.int32()),
-            pa.FixedSizeListArray.from_arrays(pa.array([c for v in vis for c in v[6]], pa.float32()), 4),
-        ]
-        pq.write_table(
-            pa.Table.from_arrays(visibility, schema=OBJECT_VISIBILITY_SCHEMA),
-            writer.path(OBJECT_VISIBILITY_PARQUET),
+        OBJECT_VISIBILITY.write(
+            {
+                "frame": [v[0] for v in vis],
+                "instance": [v[1] for v in vis],
+                "visible_area": [v[2] for v in vis],
+                "visible_fraction": [v[3] for v in vis],
+                "p_detect": [v[4] for v in vis],
+                "det": [-1 if v[5] is None else v[5].det for v in vis],
+                "box": [[float(c) for c in v[6]] for v in vis],
+            },
+            writer.root,
         )
         fp = sum(d.instance < 0 for d in dets)
         stuff = sum(d.kind == "stuff" for d in dets)

@@ -9,7 +9,6 @@ detector) one at a time: memory stays flat in the number of frames. Output is al
 
 from __future__ import annotations
 
-import json
 import time
 from contextlib import nullcontext
 from pathlib import Path
@@ -18,9 +17,10 @@ import numpy as np
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.io.atomic import atomic_directory
-from pipelines.io.scan_format import GT_DIR, ScanMeta
+from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.io.stage import Progress, SilentProgress
+from pipelines.io.tables.gt import CHANGES_JSON
 from pipelines.synth.coco_labels import COCO_LABELS
 from pipelines.synth.coverage import plan_coverage
 from pipelines.synth.detector import SimulatedDetector
@@ -140,7 +140,7 @@ def _session(
             progress.advance()
         detections = detector.write(writer) if detector is not None else {}
         write_ground_truth(
-            writer.path(GT_DIR),
+            writer.root,
             layout,
             mesh,
             traj.timestamps,
@@ -152,7 +152,7 @@ def _session(
         )
         if changes is not None:
             old_places.annotate(changes)
-            writer.path(f"{GT_DIR}/changes.json").write_text(json.dumps(changes, indent=1) + "\n")
+            CHANGES_JSON.write(changes, writer.root)
     progress.finish()
     elapsed = time.perf_counter() - t0
     return {

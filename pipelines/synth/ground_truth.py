@@ -1,42 +1,16 @@
-"""Ground truth of a synthetic scan, in gt/ (schemas in docs/ground-truth.md).
-
-floorplan.json (walls, openings, rooms: the layout format without objects), layout.json (the whole
-layout: `semmap synth --layout gt/layout.json` renders the scene again), objects.parquet,
-places.json, instances.ply (surface samples with per-vertex instance and stuff ids),
-trajectory.parquet (the exact poses) and visibility.json (how much of each element the scan saw).
-"""
+"""Ground truth of a synthetic scan, in gt/: every file through its declaration in
+pipelines/io/tables/gt.py (names and schemas; docs/ground-truth.md describes them)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import open3d as o3d
-import pyarrow as pa
-import pyarrow.parquet as pq
 
+from pipelines.io.tables import gt
 from pipelines.synth.layout import Layout
 from pipelines.synth.scene import KIND_NAMES, STUFF_NONE, SceneMesh
-
-OBJECTS_SCHEMA = pa.schema([
-    pa.field("instance", pa.int32(), nullable=False),
-    pa.field("label", pa.string(), nullable=False),
-    pa.field("in_label_set", pa.bool_(), nullable=False),
-    pa.field("centre", pa.list_(pa.float64(), 3), nullable=False),
-    pa.field("size", pa.list_(pa.float64(), 3), nullable=False),
-    pa.field("yaw", pa.float64(), nullable=False),
-    pa.field("room", pa.int32(), nullable=False),
-    pa.field("room_category", pa.string(), nullable=True),
-    pa.field("shape", pa.string(), nullable=False),
-    pa.field("distractor", pa.bool_(), nullable=False),
-    pa.field("session", pa.int32(), nullable=False),
-])  # fmt: skip
-TRAJECTORY_SCHEMA = pa.schema([
-    pa.field("frame", pa.int32(), nullable=False),
-    pa.field("timestamp", pa.float64(), nullable=False),
-    pa.field("T_world_cam", pa.list_(pa.float64(), 16), nullable=False),
-])  # fmt: skip
 
 
 class Visibility:
@@ -63,7 +37,7 @@ class Visibility:
 
 
 def write_ground_truth(
-    gt: Path,
+    scan: Path,
     layout: Layout,
     mesh: SceneMesh,
     timestamps: np.ndarray,
@@ -73,10 +47,9 @@ def write_ground_truth(
     points_per_m2: float,
     seed: int,
 ) -> None:
-    """Write every gt/ file of one session into the folder gt."""
-    gt.mkdir(parents=True, exist_ok=True)
-    layout.save(gt / "floorplan.json", objects=False)
-    layout.save(gt / "layout.json")
+    """Write every gt/ file of one session into the scan folder `scan`."""
+    gt.FLOORPLAN_JSON.write(layout.to_json(objects=False), scan)
+    gt.LAYOUT_JSON.write(layout.to_json(), scan)
     category = {r.id: r.category for r in layout.rooms}
     rows = [
         {
@@ -94,23 +67,23 @@ def write_ground_truth(
         }
         for o in layout.objects
     ]
-    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS_SCHEMA), gt / "objects.parquet")
+    gt.OBJECTS.write(rows, scan)
     places = [
         {"id": r.id, "category": r.category, "polygon": [list(p) for p in r.polygon]} for r in layout.rooms
     ]
-    (gt / "places.json").write_text(json.dumps({"places": places}, indent=1) + "\n")
+    gt.PLACES_JSON.write({"places": places}, scan)
     traj = [
         {"frame": i, "timestamp": float(t), "T_world_cam": T.reshape(16).tolist()}
         for i, (t, T) in enumerate(zip(timestamps, poses, strict=True))
     ]
-    pq.write_table(pa.Table.from_pylist(traj, schema=TRAJECTORY_SCHEMA), gt / "trajectory.parquet")
-    (gt / "visibility.json").write_text(json.dumps(visibility.to_json(), indent=1) + "\n")
+    gt.TRAJECTORY.write(traj, scan)
+    gt.VISIBILITY_JSON.write(visibility.to_json(), scan)
     points, tri = sample_surface(mesh, points_per_m2, np.random.default_rng(seed))
     elem = mesh.tri_element[tri]
     cloud = o3d.t.geometry.PointCloud(o3d.core.Tensor(points.astype(np.float32)))
     cloud.point["instance"] = o3d.core.Tensor(mesh.instance[elem][:, None].astype(np.int32))
     cloud.point["stuff"] = o3d.core.Tensor(mesh.stuff[elem][:, None].astype(np.uint8))
-    o3d.t.io.write_point_cloud(str(gt / "instances.ply"), cloud)
+    o3d.t.io.write_point_cloud(str(gt.INSTANCES_PLY.path(scan)), cloud)
 
 
 def sample_surface(

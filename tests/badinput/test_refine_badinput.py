@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pipelines.detections.mask_files import PNG_1BIT, mask_name
 from pipelines.io.detections import NO_MASK, NO_TRACK, THING, Detections, read_detections, write_detections
+from pipelines.io.masks import PNG_1BIT, mask_name
 from pipelines.io.scan_format import DETECTIONS_PARQUET
 from tests.badinput.helpers import (
     Case,

@@ -20,9 +20,9 @@ import pytest
 from click.testing import CliRunner
 
 from pipelines.core.boxes3d import iou_matrix, points_in_box
-from pipelines.detections.mask_files import read_mask
 from pipelines.io.config import resolve_config
 from pipelines.io.detections import read_detections
+from pipelines.io.masks import read_mask
 from pipelines.io.scan_reader import Scan
 from pipelines.objects.boxes.points import mask_points
 from pipelines.objects.config import CONFIG, DEFAULT_PRESET, PRESETS

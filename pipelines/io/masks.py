@@ -1,4 +1,6 @@
-"""Mask PNGs of a detections table (docs/detections-format.md): read, hard-link, write as 1-bit PNG."""
+"""Mask PNGs of a detections table (docs/detections-format.md): their names, 1-bit PNG encoding, reading,
+writing and hard-linking. Every producer (detect, refine-detections, synth's simulated detector) and
+consumer (objects, floorplan) goes through here, so the file layout and encoding are declared once."""
 
 from __future__ import annotations
 
@@ -10,13 +12,14 @@ import cv2
 import numpy as np
 
 from pipelines.errors import BadInputError
+from pipelines.io.tables.scan import MASKS_DIR
 
-PNG_1BIT = [cv2.IMWRITE_PNG_BILEVEL, 1, cv2.IMWRITE_PNG_COMPRESSION, 1]
+PNG_1BIT = [cv2.IMWRITE_PNG_BILEVEL, 1, cv2.IMWRITE_PNG_COMPRESSION, 1]  # 1-bit masks, fast to encode
 
 
 def mask_name(frame: int, det: int) -> str:
     """The mask path of a row, relative to its table's folder."""
-    return f"masks/{frame:06d}_{det:03d}.png"
+    return f"{MASKS_DIR}/{frame:06d}_{det:03d}.png"
 
 
 def read_mask(path: Path, width: int, height: int) -> np.ndarray:
@@ -39,6 +42,14 @@ def link_or_copy(src: Path, dst: Path) -> None:
         os.link(src, dst)
     except OSError:
         shutil.copyfile(src, dst)
+
+
+def encode_mask(mask: np.ndarray) -> bytes:
+    """A uint8 0/255 (H, W) mask as 1-bit PNG bytes (kept in memory until written, a few hundred bytes)."""
+    ok, png = cv2.imencode(".png", mask, PNG_1BIT)
+    if not ok:
+        raise ValueError("PNG encoding of a mask failed")
+    return png.tobytes()
 
 
 def write_mask(path: Path, mask: np.ndarray) -> None:
