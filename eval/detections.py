@@ -38,13 +38,13 @@ from pipelines.io.artifacts import MANIFEST, read_manifest
 from pipelines.io.config import Param
 from pipelines.io.detections import NO_TRACK, THING, Detections, read_detections
 from pipelines.io.parquet import read_table
-from pipelines.io.scan_format import DETECTIONS_PARQUET, GT_DIR, SCAN_JSON
+from pipelines.io.scan_format import DETECTIONS_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Scan
+from pipelines.io.tables import gt as gt_files
+from pipelines.io.tables.scan import REFINE_DIR
 
 TASK = "detections"
-REFINE_DIR = "detections"  # `semmap refine-detections SCAN OUT` writes OUT/detections/
-OBJECT_VISIBILITY = f"{GT_DIR}/object_visibility.parquet"
-OBJECTS = f"{GT_DIR}/objects.parquet"
+OBJECT_VISIBILITY, OBJECTS = gt_files.OBJECT_VISIBILITY.name, gt_files.OBJECTS.name
 VGA_AREA = 640.0 * 480.0
 RECALL_POINTS = np.linspace(0.0, 1.0, 101)  # COCO's recall thresholds
 

@@ -27,6 +27,8 @@ from shapely.geometry import Polygon
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
+from pipelines.io.tables import floorplan as plan_files
+from pipelines.io.tables import gt as gt_files
 
 MAX_ANGLE_DEG = 5.0
 MAX_DIST_M = 0.2
@@ -35,7 +37,7 @@ ROOM_IOU = 0.5
 CORNER_DIST_M = 0.2
 CORNER_ANGLE_DEG = 5.0
 NEES_DOF = 2
-GT_FLOORPLAN = "gt/floorplan.json"
+GT_FLOORPLAN = gt_files.FLOORPLAN_JSON.name
 # The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
 CONFIG: dict[str, Param] = {
     "max_angle_deg": Param(
@@ -125,9 +127,10 @@ def _read(path: Path, columns: list[str]) -> dict:
 def load_prediction(pred: Path) -> Plan:
     """walls/openings/rooms.parquet of a floorplan stage folder (PRED or PRED/floorplan)."""
     pred = Path(pred)
-    d = pred / "floorplan" if (pred / "floorplan" / "walls.parquet").exists() else pred
+    stage = pred / plan_files.STAGE_DIR
+    d = stage if plan_files.WALLS.path(stage).exists() else pred
     w = _read(
-        d / "walls.parquet",
+        plan_files.WALLS.path(d),
         ["start", "end", "z_min", "z_max", "thickness_m", "thickness_observed", "pps", "pps_cov"],
     )
     walls = [
@@ -143,11 +146,11 @@ def load_prediction(pred: Path) -> Plan:
         )
         for s, e, z0, z1, t, ob, p, c in zip(*w.values(), strict=True)
     ]
-    o = _read(d / "openings.parquet", ["start", "end", "z_min", "z_max", "kind"])
+    o = _read(plan_files.OPENINGS.path(d), ["start", "end", "z_min", "z_max", "kind"])
     openings = [
         Quad(np.asarray(s), np.asarray(e), z0, z1, k) for s, e, z0, z1, k in zip(*o.values(), strict=True)
     ]
-    r = _read(d / "rooms.parquet", ["polygon"])
+    r = _read(plan_files.ROOMS.path(d), ["polygon"])
     return Plan(walls, openings, [np.asarray(p, float) for p in r["polygon"]])
 
 

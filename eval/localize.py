@@ -22,9 +22,12 @@ from eval.report import write_report
 from pipelines.core.se3 import project_to_so3
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
+from pipelines.io.tables import gt as gt_files
+from pipelines.io.tables import localize as localize_files
+from pipelines.io.tables import scan as scan_files
 
-STAGE_DIR, POSES = "localize", "poses.parquet"
-TRAJECTORY, FRAMES = Path("gt") / "trajectory.parquet", Path("frames.parquet")
+STAGE_DIR, POSES = localize_files.QUERY_DIR, localize_files.POSES.name
+TRAJECTORY, FRAMES = Path(gt_files.TRAJECTORY.name), Path(scan_files.FRAMES.name)
 # (translation m, rotation deg, key)
 THRESHOLDS = (
     (0.01, 1.0, "recall_1cm_1deg"),

@@ -49,20 +49,19 @@ from pipelines.errors import BadInputError, ConfigError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.config import Param
 from pipelines.io.parquet import read_table
-from pipelines.io.scan_format import GT_DIR
 from pipelines.io.scan_reader import Scan
-from pipelines.objects.schema import ACTIVE, OBJECTS_PARQUET, REMOVED
+from pipelines.io.tables import gt as gt_files
+from pipelines.io.tables import objects as map_files
+from pipelines.io.tables.objects import ACTIVE, REMOVED, VOXEL_SIZE_KEY
 
 TASK = "objects"
-STAGE_DIR = "objects"  # `semmap objects SCAN OUT` writes OUT/objects/
+STAGE_DIR = map_files.STAGE_DIR  # `semmap objects SCAN OUT` writes OUT/objects/
+OBJECTS_PARQUET = map_files.OBJECTS.name
 OTHER = "other"
 NO_INSTANCE = -1  # a sample no prediction covers
-GT_OBJECTS = f"{GT_DIR}/objects.parquet"
-GT_INSTANCES = f"{GT_DIR}/instances.ply"
-GT_VISIBILITY = f"{GT_DIR}/visibility.json"
-GT_CHANGES = f"{GT_DIR}/changes.json"
-VOXELS_PARQUET = "voxels.parquet"  # a voxel map's voxels, next to its objects.parquet
-VOXEL_SIZE_KEY = b"voxel_size_m"  # …and the edge of its voxels (schema metadata)
+GT_OBJECTS, GT_INSTANCES = gt_files.OBJECTS.name, gt_files.INSTANCES_PLY.name
+GT_VISIBILITY, GT_CHANGES = gt_files.VISIBILITY_JSON.name, gt_files.CHANGES_JSON.name
+VOXELS_PARQUET = map_files.VOXELS.name  # a voxel map's voxels, next to its objects.parquet
 BOX_IOUS = (0.25, 0.5)
 POINT_IOUS = tuple(float(t) for t in np.round(np.arange(0.5, 0.951, 0.05), 2))  # AP@[0.5:0.95]
 AGNOSTIC_IOU = 0.25  # class-agnostic matches: duplicates, class accuracy, long term
@@ -563,7 +562,7 @@ def _boxes(table: pa.Table, path: Path) -> dict[str, np.ndarray]:
 
 
 def load_map(path: Path, labels: list[str]) -> MapObjects:
-    """Every row of an objects.parquet (schema: pipelines/objects/schema.py)."""
+    """Every row of an objects.parquet (schema: pipelines/io/tables/objects.py)."""
     table = _read_table(path, ["instance", "label", "score", "centre", "size", "yaw", "status"], "PRED")
     cols = _boxes(table, path)
     status = _column(table, "status", path, str)

@@ -12,8 +12,9 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from pipelines.draw import save
+from pipelines.io.tables import reports
 
-REPORT_JSON, REPORT_MD = "report.json", "report.md"
+REPORT_JSON, REPORT_MD = reports.REPORT_JSON.name, reports.REPORT_MD.name
 
 
 def flatten(report: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:

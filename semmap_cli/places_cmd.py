@@ -156,13 +156,14 @@ def plan_views_cmd(
     overrides: tuple[str, ...],
     ui: Ui,
 ) -> None:
+    from pipelines.io.tables.places import views
     from pipelines.places import CONFIG, plan_views
 
     config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
     given = {"fov_deg": fov_deg, "pan_range_deg": pan_range_deg, "pan_speed_deg_s": pan_speed_deg_s}
     config.update({k: v for k, v in {**given, "horizon": horizon}.items() if v is not None})
     config["policy"] = policy
-    out_file = out_file or map_dir / f"views_{policy}.parquet"
+    out_file = out_file or views(policy).path(map_dir)
     summary = plan_views(map_dir, path_file, out_file, config, places_file=places_file)
     ui.table(
         f"{policy} pan schedule → {out_file}",

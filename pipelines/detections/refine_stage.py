@@ -33,9 +33,9 @@ from pipelines.io.masks import link_or_copy, mask_name, read_mask, write_mask
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
-from pipelines.io.tables.scan import DETECTIONS, MASKS_DIR
+from pipelines.io.tables.scan import DETECTIONS, MASKS_DIR, REFINE_DIR
 
-STAGE = "detections"
+STAGE = REFINE_DIR
 TABLE = DETECTIONS.name
 
 

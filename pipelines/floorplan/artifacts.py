@@ -1,5 +1,6 @@
 """The floor plan's files (issue item 8): walls/openings/rooms Parquet tables, a 3D mesh with thick walls
-and holes, and SVG/PNG top views. Schemas in docs/artifacts.md (section "floorplan")."""
+and holes, and SVG/PNG top views. Names and schemas: pipelines/io/tables/floorplan.py (docs/artifacts.md,
+section "floorplan")."""
 
 from __future__ import annotations
 
@@ -7,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import shapely
 import trimesh
 from matplotlib.axes import Axes
@@ -16,32 +16,12 @@ from matplotlib.patches import Polygon as MplPolygon
 
 from pipelines.draw import Key, legend, place_labels, save
 from pipelines.floorplan.refine import FloorPlan, PlanWall
-
-WALLS, OPENINGS, ROOMS = "walls.parquet", "openings.parquet", "rooms.parquet"
-MESH, SVG, PNG = "floorplan.ply", "floorplan.svg", "floorplan.png"
+from pipelines.io.tables.floorplan import MESH, OPENINGS, PNG, ROOMS, SVG, WALLS
 
 
 def _fixed(values: list, n: int) -> pa.FixedSizeListArray:
     flat = np.asarray(values, dtype=np.float64).reshape(-1)
     return pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float64()), n)
-
-
-WALLS_SCHEMA = pa.schema([
-    ("wall", pa.int32()), ("pps", pa.list_(pa.float64(), 3)), ("pps_cov", pa.list_(pa.float64(), 9)),
-    ("normal", pa.list_(pa.float64(), 3)), ("start", pa.list_(pa.float64(), 2)),
-    ("end", pa.list_(pa.float64(), 2)), ("z_min", pa.float64()), ("z_max", pa.float64()),
-    ("thickness_m", pa.float64()), ("thickness_std_m", pa.float64()), ("thickness_observed", pa.bool_()),
-    ("observations", pa.int32()),
-])  # fmt: skip
-OPENINGS_SCHEMA = pa.schema([
-    ("opening", pa.int32()), ("wall", pa.int32()), ("kind", pa.string()),
-    ("start", pa.list_(pa.float64(), 2)), ("end", pa.list_(pa.float64(), 2)),
-    ("z_min", pa.float64()), ("z_max", pa.float64()), ("width_m", pa.float64()), ("votes", pa.int32()),
-])  # fmt: skip
-ROOMS_SCHEMA = pa.schema([
-    ("room", pa.int32()), ("polygon", pa.list_(pa.list_(pa.float64(), 2))), ("area_m2", pa.float64()),
-    ("category", pa.string()),
-])  # fmt: skip
 
 
 def walls_table(plan: FloorPlan) -> pa.Table:
@@ -54,7 +34,7 @@ def walls_table(plan: FloorPlan) -> pa.Table:
         pa.array([x.thickness.value for x in w], pa.float64()),
         pa.array([None if not x.thickness.observed else x.thickness.std for x in w], pa.float64()),
         pa.array([x.thickness.observed for x in w], pa.bool_()), pa.array([x.frames for x in w], pa.int32()),
-    ], schema=WALLS_SCHEMA)  # fmt: skip
+    ], schema=WALLS.schema)  # fmt: skip
 
 
 def openings_table(plan: FloorPlan) -> pa.Table:
@@ -66,16 +46,16 @@ def openings_table(plan: FloorPlan) -> pa.Table:
         pa.array([x.z0 for x in o], pa.float64()), pa.array([x.z1 for x in o], pa.float64()),
         pa.array([float(np.linalg.norm(x.end - x.start)) for x in o], pa.float64()),
         pa.array([x.votes for x in o], pa.int32()),
-    ], schema=OPENINGS_SCHEMA)  # fmt: skip
+    ], schema=OPENINGS.schema)  # fmt: skip
 
 
 def rooms_table(plan: FloorPlan) -> pa.Table:
     r = plan.rooms
     return pa.Table.from_arrays([
         pa.array([x.id for x in r], pa.int32()),
-        pa.array([x.polygon.tolist() for x in r], ROOMS_SCHEMA.field(1).type),
+        pa.array([x.polygon.tolist() for x in r], ROOMS.schema.field(1).type),
         pa.array([x.area for x in r], pa.float64()), pa.array([None] * len(r), pa.string()),
-    ], schema=ROOMS_SCHEMA)  # fmt: skip
+    ], schema=ROOMS.schema)  # fmt: skip
 
 
 def _wall_pieces(wall: PlanWall) -> list[tuple[float, float, float, float]]:
@@ -158,14 +138,14 @@ def draw_top_view(plan: FloorPlan, ax: Axes) -> None:
 
 def write_artifacts(plan: FloorPlan, out: Path) -> None:
     """Write every floor plan file into the stage folder `out`."""
-    pq.write_table(walls_table(plan), out / WALLS)
-    pq.write_table(openings_table(plan), out / OPENINGS)
-    pq.write_table(rooms_table(plan), out / ROOMS)
-    wall_mesh(plan).export(out / MESH)
+    WALLS.write(walls_table(plan), out)
+    OPENINGS.write(openings_table(plan), out)
+    ROOMS.write(rooms_table(plan), out)
+    wall_mesh(plan).export(MESH.path(out))
     fig = Figure(figsize=(8, 8))
     ax = fig.add_subplot()
     ax.set_title(
         f"floor plan: {len(plan.walls)} walls, {len(plan.openings)} openings, {len(plan.rooms)} rooms"
     )
     draw_top_view(plan, ax)
-    save(fig, out / SVG, out / PNG)
+    save(fig, SVG.path(out), PNG.path(out))

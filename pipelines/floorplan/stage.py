@@ -20,8 +20,9 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Frame, Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.floorplan import STAGE_DIR
 
-STAGE = "floorplan"
+STAGE = STAGE_DIR
 _Z_BIN_M = 0.02
 _Z_LIMIT_M = 20.0
 _MIN_LEVEL_SAMPLES = 50  # floor/ceiling samples needed before their histogram mode is trusted

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pyarrow.parquet as pq
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
@@ -20,6 +19,7 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables import floorplan
 from pipelines.localize.features import (
     Keypoints,
     describe,
@@ -32,8 +32,6 @@ from pipelines.localize.mapdata import STAGE, LocalMap, write_map
 from pipelines.localize.planes import segment_planes, wall_planes
 from pipelines.localize.retrieval import train_vocabulary, vlad
 from pipelines.localize.triangulate import triangulate
-
-FLOORPLAN_WALLS = Path("floorplan") / "walls.parquet"
 
 
 def select_frames(scan: Scan, stride: int, offset: int) -> list[int]:
@@ -95,7 +93,7 @@ def run(
         )
     lifted = source == "depth"
     rows = select_frames(scan, config["frame_stride"], config["frame_offset"])
-    walls_path = map_root / FLOORPLAN_WALLS
+    walls_path = floorplan.WALLS.path(map_root / floorplan.STAGE_DIR)
     use_walls = config["planes"] == "auto" and walls_path.is_file()
     inputs = [scan.root] + ([walls_path] if use_walls else [])
     with StageOutput(map_root, STAGE, config, inputs=inputs, force=force) as st:
@@ -161,9 +159,9 @@ def run(
         t = time.perf_counter()
         label, planes = [], []
         if use_walls:
-            label, planes = wall_planes(
-                m.pt_xyz, pq.read_table(walls_path), config["plane_distance_m"], config["wall_margin_m"]
-            )
+            columns = ["wall", "normal", "pps", "start", "end", "z_min", "z_max"]
+            walls = floorplan.WALLS.read(walls_path, columns)
+            label, planes = wall_planes(m.pt_xyz, walls, config["plane_distance_m"], config["wall_margin_m"])
         else:
             label = np.full(len(m.pt_xyz), -1, np.int32)
         m.pt_plane, m.planes = segment_planes(

@@ -8,27 +8,21 @@ the same map as a COLMAP binary model (one image per keyframe, one single-observ
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import pycolmap
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.colmap import cam_from_world, colmap_camera
 from pipelines.errors import BadInputError
-from pipelines.io.parquet import read_table
+from pipelines.io.tables.localize import KEYFRAMES, MAP_DIR, MAP_FORMAT, MAP_JSON, PLANES, POINTS, VOCABULARY
 from pipelines.localize.features import unit
 from pipelines.localize.planes import Plane
 
-STAGE = "localize_map"
-FORMAT = "semmap-localize-map/1"
-MAP_JSON, KEYFRAMES, POINTS, PLANES, VOCABULARY = (
-    "map.json", "keyframes.parquet", "points.parquet", "planes.parquet", "vocabulary.parquet"
-)  # fmt: skip
+STAGE, FORMAT = MAP_DIR, MAP_FORMAT
 
 
 @dataclass
@@ -85,15 +79,15 @@ def write_map(m: LocalMap, out: Path, colmap: bool) -> None:
         "planes": len(m.planes),
         "retrieval_detectors": sorted(m.kf_vlad_query),
     }
-    (out / MAP_JSON).write_text(json.dumps(meta, indent=2) + "\n")
-    pq.write_table(pa.table({
+    MAP_JSON.write(meta, out)
+    KEYFRAMES.write(pa.table({
         "keyframe": pa.array(np.arange(len(m.kf_frame)), pa.int32()),
         "frame": pa.array(m.kf_frame, pa.int64()),
         "T_world_cam": _fixed(m.kf_pose.reshape(-1, 16), pa.float64()),
         "vlad": _fixed(m.kf_vlad, pa.float32()),
         **{f"vlad_{name}": _fixed(v, pa.float32()) for name, v in m.kf_vlad_query.items()},
-    }), out / KEYFRAMES)  # fmt: skip
-    pq.write_table(pa.table({
+    }), out)  # fmt: skip
+    POINTS.write(pa.table({
         "point": pa.array(np.arange(len(m.pt_xyz)), pa.int32()),
         "keyframe": pa.array(m.pt_keyframe, pa.int32()),
         "u": pa.array(m.pt_xy[:, 0], pa.float32()), "v": pa.array(m.pt_xy[:, 1], pa.float32()),
@@ -101,19 +95,19 @@ def write_map(m: LocalMap, out: Path, colmap: bool) -> None:
         "xyz": _fixed(m.pt_xyz, pa.float64()),
         "plane": pa.array(m.pt_plane, pa.int32()),
         "descriptor": _fixed(m.pt_desc, pa.uint8()),
-    }), out / POINTS)  # fmt: skip
-    pq.write_table(pa.table({
+    }), out)  # fmt: skip
+    PLANES.write(pa.table({
         "plane": pa.array(np.arange(len(m.planes)), pa.int32()),
         "normal": _fixed(np.array([p.normal for p in m.planes]).reshape(-1, 3), pa.float64()),
         "d": pa.array([p.d for p in m.planes], pa.float64()),
         "source": pa.array([p.source for p in m.planes], pa.string()),
         "wall": pa.array([p.wall for p in m.planes], pa.int32()),
         "points": pa.array([p.points for p in m.planes], pa.int32()),
-    }), out / PLANES)  # fmt: skip
-    pq.write_table(pa.table({
+    }), out)  # fmt: skip
+    VOCABULARY.write(pa.table({
         "word": pa.array(np.arange(len(m.vocabulary)), pa.int32()),
         "centre": _fixed(m.vocabulary, pa.float32()),
-    }), out / VOCABULARY)  # fmt: skip
+    }), out)  # fmt: skip
     if colmap:
         export_colmap(m, out / "colmap")
 
@@ -144,22 +138,17 @@ def export_colmap(m: LocalMap, out: Path) -> None:
 def map_dir(path: Path) -> Path:
     """MAP/localize_map, or MAP itself when it is that folder."""
     path = Path(path)
-    return path if (path / MAP_JSON).is_file() or path.name == STAGE else path / STAGE
+    return path if MAP_JSON.path(path).is_file() or path.name == STAGE else path / STAGE
 
 
 def load_map(path: Path) -> LocalMap:
     """Read a map folder (MAP or MAP/localize_map); BadInputError naming the file that is wrong."""
     d = map_dir(path)
-    meta_path = d / MAP_JSON
-    if not meta_path.is_file():
-        raise BadInputError(meta_path, "missing (not a `semmap localize build-map` output)")
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise BadInputError(meta_path, f"unreadable JSON ({exc})") from None
+    meta_path = MAP_JSON.path(d)
+    meta = MAP_JSON.read(d, missing="missing (not a `semmap localize build-map` output)")
     if meta.get("format") != FORMAT:
         raise BadInputError(meta_path, f"unknown map format {meta.get('format')!r} (expected {FORMAT!r})")
-    kf, pts, planes, voc = (read_table(d / name) for name in (KEYFRAMES, POINTS, PLANES, VOCABULARY))
+    kf, pts, planes, voc = (t.read(d, columns=()) for t in (KEYFRAMES, POINTS, PLANES, VOCABULARY))
     try:
         m = LocalMap(
             detector=meta["detector"],
@@ -192,7 +181,7 @@ def load_map(path: Path) -> LocalMap:
     except (KeyError, TypeError, pa.ArrowException) as exc:
         raise BadInputError(d, f"map tables do not match {FORMAT} ({type(exc).__name__}: {exc})") from None
     if np.any(np.diff(m.pt_keyframe) < 0):
-        raise BadInputError(d / POINTS, "rows must be sorted by keyframe")
+        raise BadInputError(POINTS.path(d), "rows must be sorted by keyframe")
     return m
 
 

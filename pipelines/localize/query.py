@@ -12,7 +12,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
@@ -20,6 +19,7 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.localize import MAP_JSON, POSES, QUERY_DIR, QUERY_STEPS
 from pipelines.localize.build import lift_keypoints, select_frames
 from pipelines.localize.features import (
     comparable,
@@ -28,21 +28,13 @@ from pipelines.localize.features import (
     query_keypoints,
     unit,
 )
-from pipelines.localize.mapdata import MAP_JSON, LocalMap, load_map, map_dir
+from pipelines.localize.mapdata import LocalMap, load_map, map_dir
 from pipelines.localize.matchers import Candidates, Matches, Similarity, match_coplamatch, match_nn
 from pipelines.localize.planes import segment_planes
 from pipelines.localize.pose import estimate_pose, select_pose, unique_count
 from pipelines.localize.retrieval import rank, vlad
 
-STAGE = "localize"
-POSES = "poses.parquet"
-_STEPS = ("detect", "describe", "query_planes", "retrieval", "match", "pose")
-POSES_SCHEMA = pa.schema([
-    ("frame", pa.int64()), ("localized", pa.bool_()), ("reason", pa.string()),
-    ("T_world_cam", pa.list_(pa.float64(), 16)), ("keypoints", pa.int32()), ("matches", pa.int32()),
-    ("inliers", pa.int32()), ("planes", pa.int32()), ("retrieved", pa.list_(pa.int64())),
-    ("time_s", pa.float64()), *((f"time_{s}_s", pa.float64()) for s in _STEPS),
-])  # fmt: skip
+STAGE = QUERY_DIR
 
 
 @dataclass
@@ -58,7 +50,7 @@ class QueryResult:
     inliers: int = 0
     planes: int = 0
     retrieved: list[int] = field(default_factory=list)
-    times: dict[str, float] = field(default_factory=lambda: dict.fromkeys(_STEPS, 0.0))
+    times: dict[str, float] = field(default_factory=lambda: dict.fromkeys(QUERY_STEPS, 0.0))
 
 
 class Localizer:
@@ -181,7 +173,7 @@ def _tick(r: QueryResult, step: str, t0: float) -> float:
 
 def check_compatible(m: LocalMap, map_path: Path, config: dict) -> None:
     """Refuse a query configuration whose descriptors cannot be compared with the map's."""
-    where = map_dir(map_path) / MAP_JSON
+    where = MAP_JSON.path(map_dir(map_path))
     if not comparable(m.descriptor, config["detector"]):
         raise BadInputError(
             where,
@@ -246,7 +238,7 @@ def run(
                 results.append(loc.localize(gray, frame.frame, frame.depth if use_depth else None))
             progress.advance()
         progress.finish()
-        pq.write_table(poses_table(results), st.dir / POSES)
+        POSES.write(poses_table(results), st.dir)
         times = np.array([sum(r.times.values()) for r in results]) if results else np.zeros(1)
         st.counts.update({
             "queries": len(results), "localized": sum(r.localized for r in results),
@@ -255,7 +247,7 @@ def run(
             "adapt_keypoints": config["adapt_keypoints"], "query_depth": use_depth,
             "median_time_s": round(float(np.median(times)), 4),
         })  # fmt: skip
-        for s in _STEPS:
+        for s in QUERY_STEPS:
             st.timings_s[s] = round(sum(r.times[s] for r in results), 4)
         st.warnings.extend(f"skipped frame {s.frame}: {s.path}: {s.problem}" for s in queries.skipped)
     return st.result
@@ -268,7 +260,7 @@ def poses_table(results: list[QueryResult]) -> pa.Table:
             "T_world_cam": None if r.T_world_cam is None else r.T_world_cam.reshape(-1).tolist(),
             "keypoints": r.keypoints, "matches": r.matches, "inliers": r.inliers, "planes": r.planes,
             "retrieved": r.retrieved, "time_s": sum(r.times.values()),
-            **{f"time_{s}_s": r.times[s] for s in _STEPS},
+            **{f"time_{s}_s": r.times[s] for s in QUERY_STEPS},
         }
         for r in results
-    ], schema=POSES_SCHEMA)  # fmt: skip
+    ], schema=POSES.schema)  # fmt: skip

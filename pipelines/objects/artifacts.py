@@ -1,7 +1,7 @@
-"""The object map's files, shared by every backend: objects.parquet (schema.py), associations.parquet
+"""The object map's files, shared by every backend: objects.parquet, associations.parquet
 (which detection was fused into which object), objects.ply / objects.glb (active boxes as meshes
 coloured by class) and objects.png (top view, over the floor plan's walls when OUT/floorplan exists).
-Schemas in docs/artifacts.md (section "objects")."""
+Names and schemas: pipelines/io/tables/objects.py (docs/artifacts.md, section "objects")."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import trimesh
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -20,15 +19,10 @@ from matplotlib.patches import Polygon as MplPolygon
 
 from pipelines.core.boxes3d import box_corners
 from pipelines.draw import Key, legend, place_labels, save
+from pipelines.io.tables import floorplan
+from pipelines.io.tables.objects import ASSOCIATIONS, GLB, OBJECTS, PLY, PNG
 from pipelines.objects.model import MapObject, entry_names, write_objects
-from pipelines.objects.schema import OBJECTS_PARQUET
 
-ASSOCIATIONS, PLY, GLB, PNG = "associations.parquet", "objects.ply", "objects.glb", "objects.png"
-WALLS = "walls.parquet"  # of OUT/floorplan/, drawn under the objects when present
-ASSOCIATIONS_SCHEMA = pa.schema([
-    pa.field("frame", pa.int32(), nullable=False), pa.field("det", pa.int32(), nullable=False),
-    pa.field("instance", pa.int32(), nullable=False), pa.field("session", pa.int32(), nullable=False),
-])  # fmt: skip
 # Triangles of a box over its corners (pipelines/core/boxes3d.py order), outward.
 _BOX_FACES = np.array([
     [0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
@@ -63,7 +57,7 @@ def box_mesh(objects: list[MapObject]) -> trimesh.Trimesh:
 def associations_table(links: list[tuple[int, int, int]], session: int) -> pa.Table:
     a = np.asarray(links, dtype=np.int32).reshape(-1, 3)
     cols = [a[:, 0], a[:, 1], a[:, 2], np.full(len(a), session, np.int32)]
-    return pa.Table.from_arrays([pa.array(c, pa.int32()) for c in cols], schema=ASSOCIATIONS_SCHEMA)
+    return pa.Table.from_arrays([pa.array(c, pa.int32()) for c in cols], schema=ASSOCIATIONS.schema)
 
 
 WALL_GREY = "0.55"
@@ -71,7 +65,7 @@ WALL_GREY = "0.55"
 
 def draw_walls(ax: Axes, walls_path: Path) -> None:
     """The floor plan's walls as grey bands of their thickness."""
-    walls = pq.read_table(walls_path, columns=["start", "end", "thickness_m"]).to_pylist()
+    walls = floorplan.WALLS.read(walls_path, ["start", "end", "thickness_m"]).to_pylist()
     for w in walls:
         a, b = np.asarray(w["start"]), np.asarray(w["end"])
         d = b - a
@@ -114,19 +108,19 @@ def write_artifacts(
     walls_path: Path | None,
 ) -> None:
     """Write every file of the object map into the stage folder `out`."""
-    write_objects(out / OBJECTS_PARQUET, objects, labels)
-    pq.write_table(associations_table(links, session), out / ASSOCIATIONS)
+    write_objects(OBJECTS.path(out), objects, labels)
+    ASSOCIATIONS.write(associations_table(links, session), out)
     active = [o for o in objects if o.active]
     mesh = box_mesh(active)
-    mesh.export(out / PLY)
+    mesh.export(PLY.path(out))
     if active:
-        trimesh.Scene([mesh]).export(out / GLB)
+        trimesh.Scene([mesh]).export(GLB.path(out))
     else:  # trimesh refuses to export an empty scene; every map still gets the same files
-        (out / GLB).write_bytes(empty_glb())
+        GLB.path(out).write_bytes(empty_glb())
     fig = Figure(figsize=(8, 8))
     ax = fig.add_subplot()
     ax.set_title(f"objects: {len(active)} in the map, {len(objects) - len(active)} removed (dashed)")
     if walls_path is not None:
         draw_walls(ax, walls_path)
     draw_top_view(ax, objects, entry_names(labels), walls=walls_path is not None)
-    save(fig, out / PNG, dpi=150)
+    save(fig, PNG.path(out), dpi=150)

@@ -1,13 +1,13 @@
 """The instance map both backends build: one `MapObject` per physical object, and `objects.parquet`.
 
-A map object is what the schema (pipelines/objects/schema.py) stores: a fused class distribution over
-the scan's K labels plus `other`, an existence score, a gravity-aligned box (pipelines/core/boxes3d.py
-convention), which of its corners were ever observed, how often it was detected and expected, and
-whether it is still in the map (`active`) or was forgotten (`removed`). A backend keeps its own
-evidence (weights, counts) next to these fields and fills them in before writing.
+A map object is what the table OBJECTS (pipelines/io/tables/objects.py) stores: a fused class
+distribution over the scan's K labels plus `other`, an existence score, a gravity-aligned box
+(pipelines/core/boxes3d.py convention), which of its corners were ever observed, how often it was
+detected and expected, and whether it is still in the map (`active`) or was forgotten (`removed`). A
+backend keeps its own evidence (weights, counts) next to these fields and fills them in before writing.
 
-    objects = read_objects(OUT1 / "objects" / OBJECTS_PARQUET, n_entries=K + 1)
-    write_objects(st.dir / OBJECTS_PARQUET, objects, labels)
+    objects = read_objects(OBJECTS.path(OUT1 / "objects"), n_entries=K + 1)
+    write_objects(OBJECTS.path(st.dir), objects, labels)
 """
 
 from __future__ import annotations
@@ -21,8 +21,7 @@ import pyarrow.parquet as pq
 
 from pipelines.core.categorical import entropy, normalize
 from pipelines.errors import BadInputError
-from pipelines.io.parquet import read_table
-from pipelines.objects.schema import ACTIVE, OBJECTS_SCHEMA, REMOVED
+from pipelines.io.tables.objects import ACTIVE, OBJECTS, REMOVED
 
 OTHER = "other"
 
@@ -65,7 +64,7 @@ def entry_names(labels: list[str]) -> list[str]:
 
 
 def objects_table(objects: list[MapObject], labels: list[str]) -> pa.Table:
-    """The Arrow table (OBJECTS_SCHEMA) of `objects`, in the given order."""
+    """The Arrow table (OBJECTS' schema) of `objects`, in the given order."""
     names = entry_names(labels)
     n, k1 = len(objects), len(names)
     probs = normalize(np.array([o.probs for o in objects], np.float64).reshape(n, k1))
@@ -98,7 +97,7 @@ def objects_table(objects: list[MapObject], labels: list[str]) -> pa.Table:
         "session": ints("session"),
         "status": pa.array([o.status for o in objects], pa.string()),
     }
-    return pa.Table.from_arrays([columns[f.name] for f in OBJECTS_SCHEMA], schema=OBJECTS_SCHEMA)
+    return pa.Table.from_arrays([columns[f.name] for f in OBJECTS.schema], schema=OBJECTS.schema)
 
 
 def write_objects(path: Path, objects: list[MapObject], labels: list[str]) -> None:
@@ -109,13 +108,12 @@ def write_objects(path: Path, objects: list[MapObject], labels: list[str]) -> No
 def read_objects(path: Path, n_entries: int) -> list[MapObject]:
     """Load an objects.parquet; BadInputError names the file when it is unreadable, malformed or made
     with another label set (`n_entries` = K + 1)."""
-    table = read_table(
+    table = OBJECTS.read(
         path,
-        OBJECTS_SCHEMA.names,
         missing="missing (expected the objects.parquet of an earlier `semmap objects`)",
         unreadable="unreadable objects table",
     )
-    rows = table.select(OBJECTS_SCHEMA.names).to_pylist()
+    rows = table.select(OBJECTS.schema.names).to_pylist()
     out = []
     for i, r in enumerate(rows):
         if any(v is None for v in r.values()):

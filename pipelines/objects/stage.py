@@ -15,21 +15,21 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
-from pipelines.objects.artifacts import WALLS, write_artifacts
+from pipelines.io.tables import floorplan
+from pipelines.io.tables.objects import OBJECTS
+from pipelines.objects.artifacts import write_artifacts
 from pipelines.objects.backends import get_backend
 from pipelines.objects.config import BACKEND_BOXES
 from pipelines.objects.inputs import iter_inputs, load_detections
 from pipelines.objects.model import MapObject, read_objects
-from pipelines.objects.schema import OBJECTS_PARQUET
 
 STAGE = "objects"
-FLOORPLAN_STAGE = "floorplan"
 
 
 def previous_map(map_dir: str | Path, n_entries: int) -> tuple[Path, list[MapObject]]:
     """objects.parquet of an earlier run (OUT or OUT/objects) and its objects."""
     root = Path(map_dir)
-    path = root / OBJECTS_PARQUET if (root / OBJECTS_PARQUET).is_file() else root / STAGE / OBJECTS_PARQUET
+    path = OBJECTS.path(root) if OBJECTS.path(root).is_file() else OBJECTS.path(root / STAGE)
     return path, read_objects(path, n_entries)
 
 
@@ -58,7 +58,7 @@ def run(
     if map_dir is not None:
         map_path, previous = previous_map(map_dir, len(labels) + 1)
         inputs.append(map_path)
-    walls = Path(out_root) / FLOORPLAN_STAGE / WALLS
+    walls = floorplan.WALLS.path(Path(out_root) / floorplan.STAGE_DIR)
     if walls.is_file():
         inputs.append(walls)
     session = max((o.session for o in previous), default=0) + 1

@@ -1,6 +1,6 @@
 """What the places stage writes: places.parquet (one row per place) and floorplan.svg / floorplan.png (the
-floor plan with every place's category), and the views table of `plan-views` (schemas in
-docs/artifacts.md)."""
+floor plan with every place's category), and the views table of `plan-views` (names and schemas:
+pipelines/io/tables/places.py, docs/artifacts.md)."""
 
 from __future__ import annotations
 
@@ -15,33 +15,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as MplPolygon
 
 from pipelines.draw import Key, legend, place_labels, save
+from pipelines.io.tables.places import PLACES, VIEWS_SCHEMA
 from pipelines.places.geometry import Places
-
-PLACES_PARQUET, FLOORPLAN_SVG, FLOORPLAN_PNG = "places.parquet", "floorplan.svg", "floorplan.png"
-PLACES_SCHEMA = pa.schema([
-    pa.field("place", pa.int32(), nullable=False),
-    pa.field("name", pa.string(), nullable=True),
-    pa.field("polygon", pa.list_(pa.list_(pa.float64(), 2)), nullable=False),
-    pa.field("area_m2", pa.float64(), nullable=False),
-    pa.field("category", pa.string(), nullable=True),
-    pa.field("probability", pa.float64(), nullable=False),
-    pa.field("categories", pa.list_(pa.string()), nullable=False),
-    pa.field("probs", pa.list_(pa.float64()), nullable=False),
-    pa.field("entropy", pa.float64(), nullable=False),
-    pa.field("objects", pa.int32(), nullable=False),
-    pa.field("drivers", pa.list_(pa.string()), nullable=False),
-])  # fmt: skip
-VIEWS_SCHEMA = pa.schema([
-    pa.field("step", pa.int32(), nullable=False),
-    pa.field("t", pa.float64(), nullable=False),
-    pa.field("x", pa.float64(), nullable=False),
-    pa.field("y", pa.float64(), nullable=False),
-    pa.field("yaw", pa.float64(), nullable=False),
-    pa.field("pan", pa.float64(), nullable=False),
-    pa.field("pan_deg", pa.float64(), nullable=False),
-    pa.field("place", pa.int32(), nullable=True),
-    pa.field("gain", pa.float64(), nullable=False),
-])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -53,7 +28,7 @@ class PlaceResult:
     drivers: list[str]
 
 
-def write_places(path: Path, places: Places, categories: list[str], results: list[PlaceResult]) -> None:
+def write_places(folder: Path, places: Places, categories: list[str], results: list[PlaceResult]) -> None:
     rows = []
     for pid, name, poly, r in zip(places.ids, places.names, places.polygons, results, strict=True):
         evidence = r.objects > 0
@@ -65,7 +40,7 @@ def write_places(path: Path, places: Places, categories: list[str], results: lis
             "entropy": float(-(r.probs * np.log(np.clip(r.probs, 1e-12, None))).sum()),
             "objects": r.objects, "drivers": r.drivers,
         })  # fmt: skip
-    pq.write_table(pa.Table.from_pylist(rows, schema=PLACES_SCHEMA), path)
+    PLACES.write(rows, folder)
 
 
 def write_views(path: Path, t: np.ndarray, xy: np.ndarray, yaw: np.ndarray, pan: np.ndarray,

@@ -8,18 +8,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import shapely
 
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST
-from pipelines.io.parquet import read_table
-from pipelines.io.scan_format import SCAN_JSON
+from pipelines.io.tables import floorplan, objects
+from pipelines.io.tables.scan import SCAN_JSON
 from pipelines.places.geometry import Places, subtract_intervals
 
-FLOORPLAN, OBJECTS = "floorplan", "objects"
-ROOMS_PARQUET, WALLS_PARQUET, OPENINGS_PARQUET = "rooms.parquet", "walls.parquet", "openings.parquet"
-OBJECTS_PARQUET = "objects.parquet"
 WHOLE_MAP_MARGIN_M = 0.5
 
 
@@ -36,14 +32,6 @@ class MappedObjects:
     score: np.ndarray
     centre: np.ndarray
     labels: list[str]
-
-
-def _read(path: Path, columns: list[str]) -> pa.Table:
-    table = read_table(path, unreadable="not a Parquet table")
-    missing = [c for c in columns if c not in table.column_names]
-    if missing:
-        raise BadInputError(path, f"missing column {missing[0]!r}")
-    return table
 
 
 def read_places_file(path: Path) -> Places:
@@ -72,7 +60,7 @@ def read_places_file(path: Path) -> Places:
 
 
 def floorplan_dir(map_dir: Path) -> Path | None:
-    d = Path(map_dir) / FLOORPLAN
+    d = Path(map_dir) / floorplan.STAGE_DIR
     return d if (d / MANIFEST).is_file() else None
 
 
@@ -81,7 +69,7 @@ def read_rooms(map_dir: Path) -> Places | None:
     d = floorplan_dir(map_dir)
     if d is None:
         return None
-    t = _read(d / ROOMS_PARQUET, ["room", "polygon"])
+    t = floorplan.ROOMS.read(d, ["room", "polygon"])
     if t.num_rows == 0:
         return None
     polys = tuple(np.asarray(p, np.float64).reshape(-1, 2) for p in t["polygon"].to_pylist())
@@ -99,20 +87,7 @@ def read_walls(map_dir: Path) -> np.ndarray:
     d = floorplan_dir(map_dir)
     if d is None:
         return np.zeros((0, 2, 2))
-    walls = _read(d / WALLS_PARQUET, ["wall", "start", "end"]).to_pylist()
-    doors: dict[int, list[tuple[float, float]]] = {}
-    for o in _read(d / OPENINGS_PARQUET, ["wall", "kind", "start", "end"]).to_pylist():
-        if o["kind"] == "door":
-            doors.setdefault(int(o["wall"]), []).append((o["start"], o["end"]))
-    pieces = []
-    for w in walls:
-        a, b = np.asarray(w["start"], np.float64), np.asarray(w["end"], np.float64)
-        u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-12)
-        gaps = [
-            tuple(sorted(((np.asarray(s) - a) @ u, (np.asarray(e) - a) @ u)))
-            for s, e in doors.get(w["wall"], [])
-        ]
-        pieces.append(subtract_intervals(a, b, gaps))
+    pieces = [subtract_intervals(a, b, gaps) for a, b, gaps in floorplan.wall_segments(d)]
     return np.concatenate(pieces) if pieces else np.zeros((0, 2, 2))
 
 
@@ -124,7 +99,7 @@ def _labels_of(objects_dir: Path) -> list[str] | None:
         return None
     for root in inputs:
         try:
-            return list(json.loads((Path(root) / SCAN_JSON).read_text())["labels"])
+            return list(json.loads(SCAN_JSON.path(root).read_text())["labels"])
         except (OSError, json.JSONDecodeError, KeyError, TypeError):
             continue
     return None
@@ -133,10 +108,11 @@ def _labels_of(objects_dir: Path) -> list[str] | None:
 def read_objects(map_dir: Path) -> MappedObjects:
     """Active objects of MAP/objects/objects.parquet (or MAP/objects.parquet)."""
     root = Path(map_dir)
-    d = root if (root / OBJECTS_PARQUET).is_file() else root / OBJECTS
-    path = d / OBJECTS_PARQUET
-    t = _read(path, ["instance", "label", "probs", "score", "centre", "status"])
-    rows = [r for r in t.to_pylist() if r["status"] == "active"]
+    d = root if objects.OBJECTS.path(root).is_file() else root / objects.STAGE_DIR
+    path = objects.OBJECTS.path(d)
+    columns = ["instance", "label", "probs", "score", "centre", "status"]
+    t = objects.OBJECTS.read(path, columns)
+    rows = [r for r in t.to_pylist() if r["status"] == objects.ACTIVE]
     labels = _labels_of(d)
     n = len(rows)
     centre = np.array([r["centre"] for r in rows], np.float64).reshape(n, 3)

@@ -25,8 +25,8 @@ import numpy as np
 from scipy.special import expit
 
 from pipelines.errors import BadInputError
-from pipelines.io.scan_format import GT_DIR
 from pipelines.io.scan_reader import Scan
+from pipelines.io.tables.gt import LAYOUT_JSON, TRAJECTORY
 from pipelines.places.categorize import PlaceFilter, label_rows
 from pipelines.places.geometry import Places, sight_blocked, subtract_intervals, wrap_angle
 from pipelines.places.knowledge import knowledge_base
@@ -34,7 +34,6 @@ from pipelines.places.path import RobotPath, load_path, without_stops
 from pipelines.places.schedule import run_schedule
 from pipelines.places.viewmodel import ViewModel
 
-LAYOUT_JSON, TRAJECTORY_PARQUET = f"{GT_DIR}/layout.json", f"{GT_DIR}/trajectory.parquet"
 DRIVE_MIN_MOVE_M = 0.05
 
 
@@ -54,7 +53,7 @@ class World:
 def load_world(scan_dir: Path, step_s: float, stops: bool = True) -> World:
     """The simulation's world from a synthetic scan folder (`stops`: keep the trajectory's stands)."""
     scan = Scan.open(scan_dir)
-    layout_path = scan_dir / LAYOUT_JSON
+    layout_path = LAYOUT_JSON.path(scan_dir)
     try:
         layout = json.loads(layout_path.read_text())
         segs = []
@@ -77,7 +76,7 @@ def load_world(scan_dir: Path, step_s: float, stops: bool = True) -> World:
         raise BadInputError(layout_path, f"not a semmap layout ({type(exc).__name__}: {exc})") from None
     if not len(places):
         raise BadInputError(layout_path, "no rooms")
-    path = load_path(scan_dir / TRAJECTORY_PARQUET, step_s)
+    path = load_path(TRAJECTORY.path(scan_dir), step_s)
     if not stops:
         path = without_stops(path, DRIVE_MIN_MOVE_M)
     return World(places, np.concatenate(segs), tuple(scan.meta.labels), labels, centre, size, path)

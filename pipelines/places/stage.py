@@ -11,10 +11,10 @@ import numpy as np
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.stage import StageResult
+from pipelines.io.tables import floorplan
+from pipelines.io.tables import objects as map_objects
+from pipelines.io.tables.places import PNG, STAGE_DIR, SVG
 from pipelines.places.artifacts import (
-    FLOORPLAN_PNG,
-    FLOORPLAN_SVG,
-    PLACES_PARQUET,
     PlaceResult,
     write_pictures,
     write_places,
@@ -23,8 +23,6 @@ from pipelines.places.categorize import label_rows, object_evidence, posterior
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
 from pipelines.places.mapio import (
-    FLOORPLAN,
-    OBJECTS,
     read_objects,
     read_places_file,
     read_rooms,
@@ -32,7 +30,7 @@ from pipelines.places.mapio import (
     whole_map,
 )
 
-STAGE = "places"
+STAGE = STAGE_DIR
 DRIVERS = 3
 
 
@@ -69,7 +67,8 @@ def run(
     """Categorize the places of MAP (its objects/ and, when there, floorplan/) into OUT/places/."""
     map_dir = Path(map_dir)
     objects = read_objects(map_dir)
-    inputs = [map_dir / OBJECTS] + ([map_dir / FLOORPLAN] if (map_dir / FLOORPLAN).is_dir() else [])
+    plan_dir = map_dir / floorplan.STAGE_DIR
+    inputs = [map_dir / map_objects.STAGE_DIR] + ([plan_dir] if plan_dir.is_dir() else [])
     if places_file is not None:
         places, source = read_places_file(Path(places_file)), "file"
         inputs.append(Path(places_file))
@@ -78,7 +77,7 @@ def run(
         if places is None:
             if not len(objects.label):
                 raise BadInputError(
-                    map_dir / OBJECTS, "no active objects and no rooms: nothing to categorize"
+                    map_dir / map_objects.STAGE_DIR, "no active objects and no rooms: nothing to categorize"
                 )
             places, source = whole_map(objects), "whole map"
     with StageOutput(out_root, STAGE, {**config, "places_source": source}, inputs=inputs, force=force) as st:
@@ -86,9 +85,9 @@ def run(
             return st.result
         results = categorize_places(places, objects, config)
         cats = list(config["categories"])
-        write_places(st.dir / PLACES_PARQUET, places, cats, results)
+        write_places(st.dir, places, cats, results)
         write_pictures(
-            [st.dir / FLOORPLAN_SVG, st.dir / FLOORPLAN_PNG],
+            [SVG.path(st.dir), PNG.path(st.dir)],
             places,
             cats,
             results,

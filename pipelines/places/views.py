@@ -8,11 +8,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError
 from pipelines.io.labels import COCO_LABELS
-from pipelines.places.artifacts import PLACES_PARQUET, write_views
+from pipelines.io.tables.places import PLACES, STAGE_DIR
+from pipelines.places.artifacts import write_views
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
 from pipelines.places.mapio import read_places_file, read_rooms, read_walls
@@ -20,16 +20,14 @@ from pipelines.places.path import load_path
 from pipelines.places.schedule import run_schedule
 from pipelines.places.viewmodel import ViewModel
 
-STAGE = "places"
-
 
 def known_beliefs(map_dir: Path, places: Places, categories: list[str]) -> np.ndarray:
     """(P, C) what MAP/places/places.parquet says of each place (matched by id), uniform elsewhere."""
     belief = np.full((len(places), len(categories)), 1.0 / len(categories))
-    path = Path(map_dir) / STAGE / PLACES_PARQUET
-    if not path.is_file():
+    folder = Path(map_dir) / STAGE_DIR
+    if not PLACES.path(folder).is_file():
         return belief
-    for row in pq.read_table(path).to_pylist():
+    for row in PLACES.read(folder, ["place", "objects", "categories", "probs"]).to_pylist():
         if row["place"] in places.ids and row["objects"] > 0 and row["categories"] == categories:
             belief[places.ids.index(row["place"])] = row["probs"]
     return belief

@@ -14,7 +14,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-from eval.report import REPORT_JSON, flatten
+from eval.report import flatten
+from pipelines.io.tables.reports import REPORT_JSON
 
 # Report sections that are not metrics: the configuration, the inputs, per-class breakdowns, details.
 _NOT_METRICS = ("config", "pred", "gt", "per_class", "flips")
@@ -36,7 +37,7 @@ def report_metrics(report: dict[str, Any]) -> dict[str, float]:
 
 def read_report_metrics(stage_dir: Path) -> dict[str, float]:
     """report_metrics of STAGE_DIR/report.json."""
-    return report_metrics(json.loads((Path(stage_dir) / REPORT_JSON).read_text()))
+    return report_metrics(json.loads(REPORT_JSON.path(stage_dir).read_text()))
 
 
 def direction(metric: str) -> int:

@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pipelines.objects.schema import OBJECTS_PARQUET, OBJECTS_SCHEMA
+from pipelines.io.tables.objects import OBJECTS
 from tests.badinput.helpers import assert_one_line_error, garbage, remove, run_cli, snapshot
 from tests.factories import make_scan
 
@@ -42,10 +42,10 @@ def _truth(
 
 def _map(out: Path, **changes: list) -> Path:
     """OUT/objects/objects.parquet: the chair, mapped right; `changes` replace whole columns."""
-    row = {f.name: 1 for f in OBJECTS_SCHEMA if pa.types.is_integer(f.type)}
+    row = {f.name: 1 for f in OBJECTS.schema if pa.types.is_integer(f.type)}
     row |= {"label": "chair", "label_index": 0, "probs": [0.9, 0.05, 0.05], "entropy": 0.4, "score": 0.9}
     row |= {**BOX, "corners_observed": [True] * 8, "status": "active"}
-    table = pa.Table.from_pylist([row], schema=OBJECTS_SCHEMA)
+    table = pa.Table.from_pylist([row], schema=OBJECTS.schema)
     for name, values in changes.items():
         table = (
             table.drop_columns([name])
@@ -53,8 +53,8 @@ def _map(out: Path, **changes: list) -> Path:
             else table.set_column(table.schema.get_field_index(name), name, pa.array(values))
         )
     (out / "objects").mkdir(parents=True, exist_ok=True)
-    pq.write_table(table, out / "objects" / OBJECTS_PARQUET)
-    return out / "objects" / OBJECTS_PARQUET
+    pq.write_table(table, out / "objects" / OBJECTS.name)
+    return out / "objects" / OBJECTS.name
 
 
 def _valid(root: Path) -> tuple[Path, Path]:
@@ -77,7 +77,7 @@ CASES: dict[str, Breaker] = {
         r / "scan",
         "no objects.parquet here or in objects/",
     ),
-    "objects_garbage": lambda r, o, s: ([o, s], garbage(o / "objects" / OBJECTS_PARQUET), "unreadable"),
+    "objects_garbage": lambda r, o, s: ([o, s], garbage(o / "objects" / OBJECTS.name), "unreadable"),
     "objects_without_status": lambda r, o, s: ([o, s], _map(o, status=None), "missing columns: status"),
     "objects_bad_status": lambda r, o, s: ([o, s], _map(o, status=["gone"]), "status must be active or"),
     "objects_unknown_label": lambda r, o, s: ([o, s], _map(o, label=["sofa"]), "label 'sofa' is neither"),
@@ -135,7 +135,7 @@ CASES: dict[str, Breaker] = {
 
 
 def _duplicate_rows(out: Path) -> Path:
-    path = out / "objects" / OBJECTS_PARQUET
+    path = out / "objects" / OBJECTS.name
     table = pq.read_table(path)
     pq.write_table(pa.concat_tables([table, table]), path)
     return path

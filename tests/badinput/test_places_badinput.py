@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pipelines.objects.schema import OBJECTS_SCHEMA
+from pipelines.io.tables.objects import OBJECTS
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
 
 SQUARE = [[0, 0], [4, 0], [4, 4], [0, 4]]
@@ -26,7 +26,7 @@ def make_map(root: Path) -> Path:
         for i, (label, x) in enumerate([("toilet", 1.0), ("sink", 2.0), ("bed", 3.0)], start=1)
     ]  # fmt: skip
     (root / "objects").mkdir(parents=True)
-    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS_SCHEMA), root / "objects" / "objects.parquet")
+    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS.schema), root / "objects" / "objects.parquet")
     (root / "places.json").write_text(json.dumps({"places": [{"id": 1, "polygon": SQUARE}]}))
     pq.write_table(pa.table({"t": [0.0, 0.5, 1.0], "x": [1.0, 1.5, 2.0], "y": [2.0] * 3, "yaw": [0.0] * 3}),
                    root / "path.parquet")  # fmt: skip
@@ -70,7 +70,7 @@ def no_objects(root: Path) -> Path:
 
 CASES = [
     ("no objects table", no_objects, "missing"),
-    ("no probs column", rewrite_objects(lambda t: t.drop(["probs"])), "missing column 'probs'"),
+    ("no probs column", rewrite_objects(lambda t: t.drop(["probs"])), "missing columns: probs"),
     ("score above 1", rewrite_objects(set_score(2.0)), "scores within [0, 1]"),
     ("places not JSON", write_places("{nope"), "not a places file"),
     ("two-point polygon", write_places(one_place([[0, 0], [1, 1]])), "≥ 3 finite"),

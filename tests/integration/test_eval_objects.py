@@ -18,14 +18,14 @@ from click.testing import CliRunner
 
 from eval.objects import HEADLINE_KEYS, evaluate
 from pipelines.io.config import resolve_config
-from pipelines.objects.schema import OBJECTS_PARQUET, OBJECTS_SCHEMA
+from pipelines.io.tables.objects import OBJECTS
 from pipelines.synth.generate import run
 from pipelines.synth.presets import PRESETS, SPEC
 from semmap_cli.main import cli
 
 STABLE_KEYS = {"box", "duplicate_rate", "class_accuracy", "point", "longterm", "per_class", "counts"}
 # integer bookkeeping columns the evaluation does not read (observations, views, frames seen, …)
-COUNTERS = {f.name: 1 for f in OBJECTS_SCHEMA if pa.types.is_integer(f.type)}
+COUNTERS = {f.name: 1 for f in OBJECTS.schema if pa.types.is_integer(f.type)}
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def _truth_rows(scan: Path) -> list[dict]:
 def _write(out: Path, rows: list[dict]) -> Path:
     """OUT/objects/objects.parquet of these rows."""
     (out / "objects").mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS_SCHEMA), out / "objects" / OBJECTS_PARQUET)
+    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS.schema), out / "objects" / OBJECTS.name)
     return out
 
 

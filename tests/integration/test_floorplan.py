@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
-from pipelines.floorplan.artifacts import OPENINGS_SCHEMA, ROOMS_SCHEMA, WALLS_SCHEMA
+from pipelines.io.tables.floorplan import OPENINGS, ROOMS, WALLS
 from semmap_cli.main import cli
 
 
@@ -59,7 +59,7 @@ def test_floorplan_with_wall_masks_reaches_its_thresholds(home: Path, tmp_path: 
     assert report["thickness_mae_m"] <= 0.06
     assert 0.5 * report["nees_expected"] <= report["nees_mean"] <= 2.0 * report["nees_expected"]
     stage = tmp_path / "pred" / "floorplan"
-    for name, schema in (("walls", WALLS_SCHEMA), ("openings", OPENINGS_SCHEMA), ("rooms", ROOMS_SCHEMA)):
+    for name, schema in (("walls", WALLS.schema), ("openings", OPENINGS.schema), ("rooms", ROOMS.schema)):
         assert pq.read_schema(stage / f"{name}.parquet").names == schema.names
     for name in ("floorplan.ply", "floorplan.svg", "floorplan.png", "manifest.json"):
         assert (stage / name).stat().st_size > 0

@@ -17,7 +17,7 @@ from click.testing import CliRunner
 
 from pipelines.core.boxes3d import iou_matrix
 from pipelines.io.detections import read_detections
-from pipelines.objects.schema import OBJECTS_SCHEMA
+from pipelines.io.tables.objects import OBJECTS
 from semmap_cli.main import cli
 
 
@@ -118,7 +118,7 @@ def test_artifacts_and_links(visits: Path, maps: dict[str, Path]) -> None:
     for name in ("objects.parquet", "associations.parquet", "objects.ply", "objects.glb", "objects.png"):
         assert (out / name).stat().st_size > 0, name
     table = pq.read_table(out / "objects.parquet")
-    assert table.schema.equals(OBJECTS_SCHEMA)
+    assert table.schema.equals(OBJECTS.schema)
     rows = table.to_pylist()
     assert all(r["observations"] >= 2 and r["views"] >= r["observations"] for r in rows)
     links = pq.read_table(out / "associations.parquet").to_pylist()

@@ -20,7 +20,7 @@ from click.testing import CliRunner
 from scipy.spatial import cKDTree
 
 from eval.objects import evaluate
-from pipelines.objects.schema import OBJECTS_SCHEMA
+from pipelines.io.tables.objects import OBJECTS
 from semmap_cli.main import cli
 from tests.vlm_server import fake_vlm
 
@@ -68,7 +68,7 @@ def test_artifacts_and_schemas(voxel_map: tuple[Path, dict]) -> None:
         assert (out / name).is_file(), name
     assert run["counts"]["backend"] == "voxels" and run["counts"]["objects"] >= 2
     objects = pq.read_table(out / "objects.parquet")
-    assert objects.schema.names[: len(OBJECTS_SCHEMA)] == OBJECTS_SCHEMA.names
+    assert objects.schema.names[: len(OBJECTS.schema)] == OBJECTS.schema.names
     for row in objects.to_pylist():
         for c in UNCERTAINTY:
             assert 0.0 <= row[c] <= 1.0, (c, row[c])

@@ -12,7 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 from pipelines.io.labels import COCO_LABELS
-from pipelines.objects.schema import OBJECTS_SCHEMA
+from pipelines.io.tables.objects import OBJECTS
 from semmap_cli.main import cli
 
 POLICIES = ("mdp", "fixed", "rotating", "explore")
@@ -48,7 +48,7 @@ def truth_map(scan: Path, root: Path) -> Path:
         })  # fmt: skip
     d = root / "objects"
     d.mkdir(parents=True)
-    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS_SCHEMA), d / "objects.parquet")
+    pq.write_table(pa.Table.from_pylist(rows, schema=OBJECTS.schema), d / "objects.parquet")
     (d / "manifest.json").write_text(json.dumps({"stage": "objects", "inputs": [str(scan)]}))
     return root
 

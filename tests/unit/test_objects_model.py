@@ -11,9 +11,9 @@ import pytest
 import trimesh
 
 from pipelines.errors import BadInputError
-from pipelines.objects.artifacts import ASSOCIATIONS, GLB, PLY, PNG, write_artifacts
+from pipelines.io.tables.objects import ASSOCIATIONS, GLB, OBJECTS, PLY, PNG, REMOVED
+from pipelines.objects.artifacts import write_artifacts
 from pipelines.objects.model import MapObject, objects_table, read_objects, write_objects
-from pipelines.objects.schema import OBJECTS_PARQUET, OBJECTS_SCHEMA, REMOVED
 
 LABELS = ["chair", "cup"]
 
@@ -32,7 +32,7 @@ def test_round_trip(tmp_path: Path) -> None:
     path = tmp_path / "objects.parquet"
     write_objects(path, objects(), LABELS)
     table = pq.read_table(path)
-    assert table.schema.equals(OBJECTS_SCHEMA)
+    assert table.schema.equals(OBJECTS.schema)
     assert table.column("label").to_pylist() == ["cup", "other"]
     assert table.column("label_index").to_pylist() == [1, 2]
     assert np.allclose(table.column("entropy").to_numpy(), [0.8018, 0.8018], atol=1e-4)
@@ -50,8 +50,8 @@ def test_an_empty_map_is_a_valid_table(tmp_path: Path) -> None:
 
 def test_an_empty_map_writes_every_file(tmp_path: Path) -> None:
     write_artifacts(tmp_path, [], LABELS, [], 1, None)
-    assert {p.name for p in tmp_path.iterdir()} == {OBJECTS_PARQUET, ASSOCIATIONS, PLY, GLB, PNG}
-    scene = trimesh.load(tmp_path / GLB)
+    assert {p.name for p in tmp_path.iterdir()} == {f.name for f in (OBJECTS, ASSOCIATIONS, PLY, GLB, PNG)}
+    scene = trimesh.load(GLB.path(tmp_path))
     assert isinstance(scene, trimesh.Scene) and not scene.geometry
 
 

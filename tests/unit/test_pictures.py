@@ -23,11 +23,11 @@ from pipelines.floorplan.artifacts import write_artifacts as write_floorplan
 from pipelines.floorplan.fusion import WallFace
 from pipelines.floorplan.refine import FloorPlan, PlanOpening, PlanRoom, PlanWall
 from pipelines.floorplan.thickness import Thickness
-from pipelines.objects.artifacts import PNG as OBJECTS_PNG
+from pipelines.io.tables.objects import ACTIVE, REMOVED
+from pipelines.io.tables.objects import PNG as OBJECTS_PNG
 from pipelines.objects.artifacts import draw_top_view as draw_objects
 from pipelines.objects.artifacts import write_artifacts as write_objects
 from pipelines.objects.model import MapObject, entry_names
-from pipelines.objects.schema import ACTIVE, REMOVED
 from pipelines.places.artifacts import PlaceResult, write_pictures
 from pipelines.places.geometry import Places
 
@@ -168,7 +168,7 @@ def test_object_map_legend_names_its_classes_and_labels_do_not_overlap(tmp_path:
     annotations = [t for t in ax.texts if t.get_text() in labels]
     assert len(annotations) == 24 and overlapping(boxes_of(ax, annotations)) == []
     write_objects(tmp_path, objects, labels, [], 1, None)
-    assert (tmp_path / OBJECTS_PNG).stat().st_size > 10_000
+    assert OBJECTS_PNG.path(tmp_path).stat().st_size > 10_000
 
 
 def test_places_picture_names_each_place_by_category_with_a_legend(tmp_path: Path) -> None:

@@ -28,11 +28,6 @@ PLACES = Table(
 SVG, PNG = FileName("floorplan.svg"), FileName("floorplan.png")
 
 
-def views(policy: str) -> Table:
-    """`plan-views`' table of a pan policy (default file name of `semmap places plan-views`)."""
-    return Table(f"views_{policy}.parquet", schema=VIEWS_SCHEMA)
-
-
 VIEWS_SCHEMA = pa.schema([
     pa.field("step", pa.int32(), nullable=False),
     pa.field("t", pa.float64(), nullable=False),
@@ -44,3 +39,8 @@ VIEWS_SCHEMA = pa.schema([
     pa.field("place", pa.int32(), nullable=True),
     pa.field("gain", pa.float64(), nullable=False),
 ])  # fmt: skip
+
+
+def views(policy: str) -> Table:
+    """`plan-views`' table of a pan policy (default file name of `semmap places plan-views`)."""
+    return Table(f"views_{policy}.parquet", schema=VIEWS_SCHEMA)

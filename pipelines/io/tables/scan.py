@@ -11,6 +11,7 @@ FORMAT = "semmap-scan/1"
 SCAN_JSON = FileName("scan.json")  # read and written by io/scan_format.ScanMeta
 GT_DIR = "gt"
 MASKS_DIR = "masks"  # detection masks, next to their table (io/masks.py names the files)
+REFINE_DIR = "detections"  # OUT/detections/: the refined DETECTIONS of `semmap refine-detections`
 
 
 def is_string(t: pa.DataType) -> bool:

@@ -17,6 +17,7 @@ from dataclasses import fields
 import numpy as np
 
 from pipelines.core.categorical import bhattacharyya_coefficient
+from pipelines.io.tables.objects import ACTIVE, REMOVED
 from pipelines.objects.boxes.association import associate
 from pipelines.objects.boxes.faces import faces_from_corners
 from pipelines.objects.boxes.fusion import BoxObject, fuse_observation, missed, new_object
@@ -26,7 +27,6 @@ from pipelines.objects.boxes.observation import Observation, observe
 from pipelines.objects.floor import FloorEstimate, sampled
 from pipelines.objects.inputs import FrameDetections, FrameView
 from pipelines.objects.model import MapObject
-from pipelines.objects.schema import ACTIVE, REMOVED
 
 _RELOAD_FACE_WEIGHT = 0.5  # weight per past detection of a reloaded object's faces (a typical observation's)
 

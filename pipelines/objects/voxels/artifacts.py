@@ -2,7 +2,7 @@
 objects.parquet gains uncertainty columns, voxels.parquet (every mapped voxel: key, instance and its
 evidence, occupancy, uncertainty), objects.ply (occupied instance voxels coloured by instance, replacing
 the boxes), uncertainty.ply (every occupied voxel coloured by uncertainty) and reobserve.parquet.
-Schemas in docs/artifacts.md."""
+Names and schemas: pipelines/io/tables/objects.py (docs/artifacts.md)."""
 
 from __future__ import annotations
 
@@ -12,18 +12,22 @@ import matplotlib
 import numpy as np
 import open3d as o3d
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from pipelines.core.voxel_hash import unpack, voxel_centres
-from pipelines.objects.artifacts import PLY
+from pipelines.io.tables.objects import (
+    OBJECTS,
+    PLY,
+    REOBSERVE,
+    UNCERTAINTY_PLY,
+    VOXEL_OBJECT_COLUMNS,
+    VOXEL_SIZE_KEY,
+    VOXELS,
+)
 from pipelines.objects.model import entry_names
-from pipelines.objects.schema import OBJECTS_PARQUET
 from pipelines.objects.voxels.grid import NONE
 from pipelines.objects.voxels.mapper import VoxelMapper
 from pipelines.objects.voxels.summary import InstanceRow
 
-VOXELS, UNCERTAINTY_PLY, REOBSERVE = "voxels.parquet", "uncertainty.ply", "reobserve.parquet"
-VOXEL_SIZE_KEY = b"voxel_size_m"  # voxels.parquet metadata: the edge of its voxels
 BACKGROUND_GREY = 0.6
 
 
@@ -44,22 +48,25 @@ def _cloud(path: Path, points: np.ndarray, colours: np.ndarray, **scalars: np.nd
     o3d.t.io.write_point_cloud(str(path), pc)
 
 
+# InstanceRow attribute of each column the backend appends to objects.parquet (VOXEL_OBJECT_COLUMNS)
+_ROW_ATTRIBUTE = {
+    "semantic_uncertainty": "semantic",
+    "semantic_vacuity": "vacuity",
+    "expected_entropy": "expected_entropy",
+    "geometric_uncertainty": "geometric",
+    "instance_ambiguity": "ambiguity",
+    "voxels": "voxels",
+    "reobserve": "reobserve",
+    "reclassify": "reclassify",
+}
+
+
 def uncertainty_columns(rows: list[InstanceRow], instances: list[int]) -> dict[str, pa.Array]:
     by_id = {r.id: r for r in rows}
     picked = [by_id[i] for i in instances]
-
-    def col(name: str, kind: pa.DataType) -> pa.Array:
-        return pa.array([getattr(r, name) for r in picked], kind)
-
     return {
-        "semantic_uncertainty": col("semantic", pa.float32()),
-        "semantic_vacuity": col("vacuity", pa.float32()),
-        "expected_entropy": col("expected_entropy", pa.float32()),
-        "geometric_uncertainty": col("geometric", pa.float32()),
-        "instance_ambiguity": col("ambiguity", pa.float32()),
-        "voxels": col("voxels", pa.int32()),
-        "reobserve": col("reobserve", pa.bool_()),
-        "reclassify": col("reclassify", pa.bool_()),
+        f.name: pa.array([getattr(r, _ROW_ATTRIBUTE[f.name]) for r in picked], f.type)
+        for f in VOXEL_OBJECT_COLUMNS
     }
 
 
@@ -84,43 +91,38 @@ def write_voxel_artifacts(mapper: VoxelMapper, out: Path, labels: list[str]) -> 
         "vacuity": pa.array(vm.belief.vacuity.astype(np.float32)),
         "ambiguity": pa.array(vm.belief.ambiguity.astype(np.float32)),
     })  # fmt: skip
-    table = table.replace_schema_metadata({VOXEL_SIZE_KEY: str(mapper.voxel).encode()})
-    pq.write_table(table, out / VOXELS)
+    VOXELS.write(table, out, metadata={VOXEL_SIZE_KEY: str(mapper.voxel).encode()})
 
-    objects = pq.read_table(out / OBJECTS_PARQUET)
+    objects = OBJECTS.read(out)
     written = objects.column("instance").to_pylist()
     for name, values in uncertainty_columns(vm.rows, written).items():
         objects = objects.append_column(name, values)
-    pq.write_table(objects, out / OBJECTS_PARQUET)
+    OBJECTS.write(objects, out)
 
     centres = voxel_centres(keys, mapper.voxel)
     mine = np.isin(inst, written)
-    _cloud(out / PLY, centres[mine], instance_colour(inst[mine]), instance=inst[mine].astype(np.int32))
+    _cloud(PLY.path(out), centres[mine], instance_colour(inst[mine]), instance=inst[mine].astype(np.int32))
     semantic = {r.id: r.semantic for r in vm.rows}
     sem = np.array([semantic.get(int(i), 0.0) for i in inst])
     unc = np.where(mine, 1.0 - (1.0 - vm.belief.ambiguity) * (1.0 - sem), 0.0)
     occ = vm.occupied
     colours = matplotlib.colormaps["inferno"](0.15 + 0.85 * unc[occ])[:, :3]
     colours[~mine[occ]] = BACKGROUND_GREY
-    _cloud(out / UNCERTAINTY_PLY, centres[occ], colours, uncertainty=unc[occ].astype(np.float32))
+    _cloud(UNCERTAINTY_PLY.path(out), centres[occ], colours, uncertainty=unc[occ].astype(np.float32))
 
     names = entry_names(labels)
     flagged = [r for r in vm.rows if r.id in set(written) and (r.reobserve or r.reclassify)]
     views = {o.id: [int(mapper.scan.frame_ids[v.index]) for v in o.views] for o in mapper.instances}
-    pq.write_table(
-        pa.table(
-            {
-                "instance": pa.array([r.id for r in flagged], pa.int32()),
-                "label": pa.array([names[int(np.argmax(r.probs))] for r in flagged], pa.string()),
-                "reobserve": pa.array([r.reobserve for r in flagged], pa.bool_()),
-                "reclassify": pa.array([r.reclassify for r in flagged], pa.bool_()),
-                "geometric_uncertainty": pa.array([r.geometric for r in flagged], pa.float32()),
-                "semantic_uncertainty": pa.array([r.semantic for r in flagged], pa.float32()),
-                "candidates": pa.array(
-                    [[names[k] for k in np.argsort(-r.probs)[:3]] for r in flagged], pa.list_(pa.string())
-                ),
-                "best_frames": pa.array([views[r.id] for r in flagged], pa.list_(pa.int32())),
-            }
-        ),
-        out / REOBSERVE,
+    REOBSERVE.write(
+        {
+            "instance": [r.id for r in flagged],
+            "label": [names[int(np.argmax(r.probs))] for r in flagged],
+            "reobserve": [r.reobserve for r in flagged],
+            "reclassify": [r.reclassify for r in flagged],
+            "geometric_uncertainty": [r.geometric for r in flagged],
+            "semantic_uncertainty": [r.semantic for r in flagged],
+            "candidates": [[names[k] for k in np.argsort(-r.probs)[:3]] for r in flagged],
+            "best_frames": [views[r.id] for r in flagged],
+        },
+        out,
     )
