@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
 from benchmarks.common import ROOT
 from eval.floorplan import HEADLINE_KEYS
+from pipelines.io.tables import scan as scan_files
 
 PRESETS = ("home3", "home-manhattan", "home-free")
 SEEDS = (0, 1, 2)
@@ -43,7 +43,7 @@ def _synth(
     from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
     from pipelines.synth.presets import SPEC
 
-    if not (out / "frames.parquet").exists():
+    if not scan_files.FRAMES.path(out).exists():
         cfg = resolve_config(
             SPEC,
             SYNTH_PRESETS,
@@ -178,11 +178,11 @@ def _dense_f1(walls_json: Path, gt: Path) -> float:
 def _subset_scan(src: Path, dst: Path, n: int) -> Path:
     """A scan folder of the first n frames of src, sharing its images through symlinks."""
     dst.mkdir(parents=True, exist_ok=True)
-    (dst / "scan.json").write_text((src / "scan.json").read_text())
+    scan_files.SCAN_JSON.path(dst).write_text(scan_files.SCAN_JSON.path(src).read_text())
     for d in ("rgb", "depth"):
         if not (dst / d).exists():
             (dst / d).symlink_to(src / d)
-    pq.write_table(pq.read_table(src / "frames.parquet").slice(0, n), dst / "frames.parquet")
+    scan_files.FRAMES.write(scan_files.FRAMES.read(src, columns=()).slice(0, n), dst)
     return dst
 
 

@@ -139,6 +139,8 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     """`semmap refine-poses SCAN SCAN-refined` (kept when it exists): the refined scan and its pose errors."""
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
+    from pipelines.io.tables.gt import TRAJECTORY
+    from pipelines.io.tables.scan import FRAMES
     from pipelines.poses.config import CONFIG, PRESETS
     from pipelines.poses.stage import run
 
@@ -146,11 +148,11 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     t0 = time.perf_counter()
     if not dst.exists():
         run(Scan.open(scan), dst, resolve_config(CONFIG, PRESETS, "default"))
-    truth = _poses(scan / "gt" / "trajectory.parquet")
+    truth = _poses(TRAJECTORY.path(scan))
     errors = {
         f"{which}_{k}": v
         for which, path in (("given", scan), ("refined", dst))
-        for k, v in _pose_errors(_poses(path / "frames.parquet"), truth).items()
+        for k, v in _pose_errors(_poses(FRAMES.path(path)), truth).items()
     }
     return dst, {**errors, "seconds": time.perf_counter() - t0}
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import ROOT, SkipBenchmarkError, data_dir
+from pipelines.io.tables.scan import FRAMES
 
 SEEDS = (0, 1, 2)
 DETECTORS = ("realistic", "harsh")
@@ -44,7 +45,7 @@ def _synth(out: Path, detector: str, seed: int, fps: float) -> Path:
     from pipelines.synth import generate
     from pipelines.synth.presets import PRESETS, SPEC
 
-    if not (out / "frames.parquet").exists():
+    if not FRAMES.path(out).exists():
         sets = [f"seed={seed}", f'detector="{detector}"', f"fps={fps}", "width=640", "height=480"]
         generate.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
     return out
@@ -169,7 +170,7 @@ def _tum(work: Path) -> dict:
     from eval.detections import evaluate
 
     scan = work / "tum-long-office"
-    if not (scan / "frames.parquet").exists():
+    if not FRAMES.path(scan).exists():
         _semmap("import", "tum-detections", src, scan, "--set", 'rgb_list="rgb_full_demo.txt"', "--force")
     result = {}
     for mode, args in MODES.items():

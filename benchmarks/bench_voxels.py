@@ -86,15 +86,18 @@ def _scores(pred: Path, gt: Path) -> dict:
 def _wrong_and_uncertainty(out: Path, scan: Path) -> tuple[list[bool], list[float]]:
     """Per matched instance of a voxel map: wrongly classified?, its semantic uncertainty (point 2)."""
     import open3d as o3d
-    import pyarrow.parquet as pq
     from scipy.spatial import cKDTree
 
-    objects = pq.read_table(out / "objects" / "objects.parquet").to_pylist()
-    voxels = pq.read_table(out / "objects" / "voxels.parquet")
-    size = float(voxels.schema.metadata[b"voxel_size_m"])
+    from pipelines.io.tables import gt as gt_files
+    from pipelines.io.tables import objects as map_files
+
+    folder = out / map_files.STAGE_DIR
+    objects = map_files.OBJECTS.read(folder).to_pylist()
+    voxels = map_files.VOXELS.read(folder)
+    size = float(voxels.schema.metadata[map_files.VOXEL_SIZE_KEY])
     v = voxels.to_pandas()
-    gt = {r["instance"]: r for r in pq.read_table(scan / "gt" / "objects.parquet").to_pylist()}
-    cloud = o3d.t.io.read_point_cloud(str(scan / "gt" / "instances.ply"))
+    gt = {r["instance"]: r for r in gt_files.OBJECTS.read(scan).to_pylist()}
+    cloud = o3d.t.io.read_point_cloud(str(gt_files.INSTANCES_PLY.path(scan)))
     points, sample_inst = cloud.point["positions"].numpy(), cloud.point["instance"].numpy().ravel()
     tree = cKDTree(points)
     wrong, unc = [], []

@@ -17,13 +17,14 @@ from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
 from pipelines.io.tables import floorplan
 from pipelines.io.tables.objects import OBJECTS
+from pipelines.io.tables.objects import STAGE_DIR as OBJECTS_DIR
 from pipelines.objects.artifacts import write_artifacts
 from pipelines.objects.backends import get_backend
 from pipelines.objects.config import BACKEND_BOXES
 from pipelines.objects.inputs import iter_inputs, load_detections
 from pipelines.objects.model import MapObject, read_objects
 
-STAGE = "objects"
+STAGE = OBJECTS_DIR
 
 
 def previous_map(map_dir: str | Path, n_entries: int) -> tuple[Path, list[MapObject]]:

@@ -11,6 +11,7 @@ import numpy as np
 
 from pipelines.errors import BadInputError
 from pipelines.io.labels import COCO_LABELS
+from pipelines.io.tables import floorplan
 from pipelines.io.tables.places import PLACES, STAGE_DIR
 from pipelines.places.artifacts import write_views
 from pipelines.places.geometry import Places
@@ -42,7 +43,7 @@ def plan_views(
     places = read_places_file(Path(places_file)) if places_file is not None else read_rooms(map_dir)
     if places is None:
         raise BadInputError(
-            map_dir / "floorplan", "no rooms to plan for (run semmap floorplan, or give --places)"
+            map_dir / floorplan.STAGE_DIR, "no rooms to plan for (run semmap floorplan, or give --places)"
         )
     path = load_path(path_file, config["step_s"])
     categories = list(config["categories"])
