@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from pipelines.errors import BadInputError
 from pipelines.io import masks
 from pipelines.io.tables import FileName, JsonDoc, Table, floorplan, objects
 from pipelines.io.tables.scan import FRAMES
+from tests.conftest import ROOT
 
 FAMILIES = [
     importlib.import_module(f"{tables.__name__}.{m.name}") for m in pkgutil.iter_modules(tables.__path__)
@@ -110,3 +112,24 @@ def test_mask_png_round_trip(tmp_path: Path) -> None:
     assert (masks.read_mask(path, 8, 6) > 0).tolist() == (mask > 0).tolist()
     masks.write_mask(tmp_path / "b.png", mask)
     assert (tmp_path / "b.png").read_bytes() == path.read_bytes()
+
+
+DOCS = {  # family → the pages documenting its tables
+    "floorplan": ("artifacts.md",),
+    "objects": ("artifacts.md",),
+    "places": ("artifacts.md",),
+    "localize": ("artifacts.md",),
+    "scan": ("scan-format.md", "detections-format.md"),
+    "gt": ("ground-truth.md", "detections-format.md"),
+}
+
+
+@pytest.mark.parametrize(("name", "table"), TABLES, ids=[n for n, _ in TABLES])
+def test_table_is_documented(name: str, table: Table) -> None:
+    """Every declared table's file name and columns appear in backticks on its family's pages."""
+    family = name.split(".")[0]
+    text = "".join((ROOT / "docs" / page).read_text() for page in DOCS[family])
+    text = re.sub(r"```.*?```", "", text, flags=re.S)  # code blocks would shift the backtick pairs
+    words = {w for quoted in re.findall(r"`([^`]+)`", text) for w in re.split(r"[^\w{}<>]+", quoted)}
+    assert Path(table.name).name in text
+    assert [c for c in table.schema.names if c not in words] == []
