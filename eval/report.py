@@ -8,7 +8,6 @@ with NaN and infinities as null; a metric with nothing to measure is None (eval/
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -19,9 +18,9 @@ from matplotlib.figure import Figure
 
 from pipelines.draw import save
 from pipelines.io.atomic import atomic_directory
+from pipelines.io.tables import reports
 
-REPORT_JSON, REPORT_MD = "report.json", "report.md"
-EVAL_DIR = "eval"
+EVAL_DIR = reports.EVAL_DIR
 
 
 @dataclass
@@ -112,8 +111,8 @@ def write(report: Report, out: Path | None = None) -> dict[str, Any]:
     for name in report.figures:
         lines += ["", f"![{name}]({name}.png)"]
     with atomic_directory(out or report.out, overwrite=True) as tmp:
-        (tmp / REPORT_JSON).write_text(json.dumps(clean, indent=2) + "\n")
-        (tmp / REPORT_MD).write_text("\n".join(lines) + "\n")
+        reports.REPORT_JSON.write(clean, tmp)
+        reports.REPORT_MD.path(tmp).write_text("\n".join(lines) + "\n")
         for name, draw in report.figures.items():
             save(draw(), tmp / f"{name}.png", dpi=110)
     return clean

@@ -157,6 +157,7 @@ def plan_views_cmd(
     overrides: tuple[str, ...],
     ui: Ui,
 ) -> None:
+    from pipelines.io.tables.places import views
     from pipelines.places import CONFIG, plan_views
 
     flags = {
@@ -167,7 +168,7 @@ def plan_views_cmd(
         "horizon": horizon,
     }
     config = resolve_config(CONFIG, config_file=config_file, overrides=overrides, values=flags)
-    out_file = out_file or map_dir / f"views_{policy}.parquet"
+    out_file = out_file or views(policy).path(map_dir)
     summary = plan_views(map_dir, path_file, out_file, config, places_file=places_file)
     ui.table(
         f"{policy} pan schedule → {out_file}",

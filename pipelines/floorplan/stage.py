@@ -23,8 +23,9 @@ from pipelines.io.inputs import DETECTIONS, DETECTIONS_INPUT, SCAN, DetectionsSo
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Frame, Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.floorplan import STAGE_DIR
 
-STAGE = "floorplan"
+STAGE = STAGE_DIR
 INPUTS = (Input(SCAN), DETECTIONS_INPUT)  # wall stuff masks from the detections (refined or the scan's)
 OUTPUTS = (STAGE,)
 _Z_BIN_M = 0.02

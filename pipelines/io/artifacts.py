@@ -28,9 +28,9 @@ from typing import Any
 from pipelines import __version__
 from pipelines.io.atomic import atomic_directory, remove_leftovers
 from pipelines.io.stage import SHOWN_WARNINGS, WARNINGS_FILE, StageResult
+from pipelines.io.tables.reports import EVAL_DIR  # PRED/eval/TASK/: where `semmap eval` writes reports
 
 MANIFEST = "manifest.json"
-EVAL_DIR = "eval"  # PRED/eval/TASK/: where `semmap eval` writes its reports
 # Files whose content is hashed for the fingerprint; every other file counts by (path, size, mtime).
 _CONTENT_SUFFIXES = {".json", ".parquet", ".toml", ".txt", ".ply", ".glb"}
 _CONTENT_MAX_BYTES = 64 << 20

@@ -16,10 +16,11 @@ from pathlib import Path
 
 from pipelines.errors import BadInputError
 from pipelines.io.scan_format import DETECTIONS_PARQUET
+from pipelines.io.tables.scan import REFINE_DIR
 
 SCAN = "scan"
 SCAN_DETECTIONS = "scan.detections"
-DETECTIONS = "detections"  # OUT/detections/ (refine-detections)
+DETECTIONS = REFINE_DIR  # OUT/detections/ (refine-detections)
 
 
 def in_scan(kind: str) -> bool:

@@ -18,15 +18,17 @@ from pipelines.io.inputs import DETECTIONS, DETECTIONS_INPUT, SCAN, DetectionsSo
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
-from pipelines.objects.artifacts import WALLS, write_artifacts
+from pipelines.io.tables import floorplan
+from pipelines.io.tables.objects import OBJECTS
+from pipelines.io.tables.objects import STAGE_DIR as OBJECTS_DIR
+from pipelines.objects.artifacts import write_artifacts
 from pipelines.objects.backends import get_backend
 from pipelines.objects.config import BACKEND_BOXES
 from pipelines.objects.inputs import iter_inputs, load_detections
 from pipelines.objects.model import MapObject, read_objects
-from pipelines.objects.schema import OBJECTS_PARQUET
 
-STAGE = "objects"
-FLOORPLAN_STAGE = "floorplan"
+STAGE = OBJECTS_DIR
+FLOORPLAN_STAGE = floorplan.STAGE_DIR
 # thing detections (refined or the scan's own), the floor plan's walls when OUT/floorplan has them
 INPUTS = (Input(SCAN), DETECTIONS_INPUT, Input(FLOORPLAN_STAGE, optional=True))
 OUTPUTS = (STAGE,)
@@ -35,7 +37,7 @@ OUTPUTS = (STAGE,)
 def previous_map(map_dir: str | Path, n_entries: int) -> tuple[Path, list[MapObject]]:
     """objects.parquet of an earlier run (OUT or OUT/objects) and its objects."""
     root = Path(map_dir)
-    path = root / OBJECTS_PARQUET if (root / OBJECTS_PARQUET).is_file() else root / STAGE / OBJECTS_PARQUET
+    path = OBJECTS.path(root) if OBJECTS.path(root).is_file() else OBJECTS.path(root / STAGE)
     return path, read_objects(path, n_entries)
 
 
@@ -69,7 +71,7 @@ def run(
         map_path, previous = previous_map(map_dir, len(labels) + 1)
         inputs.append(map_path)
         artifacts["objects.previous"] = map_path.parent
-    walls = Path(out_root) / FLOORPLAN_STAGE / WALLS
+    walls = floorplan.WALLS.path(Path(out_root) / FLOORPLAN_STAGE)
     if walls.is_file():
         inputs.append(walls)
         artifacts[FLOORPLAN_STAGE] = walls.parent
