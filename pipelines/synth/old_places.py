@@ -1,9 +1,9 @@
 """How much of a second session looked at the old places of the objects that moved or were removed.
 
 A change the robot never looked at cannot be noticed by any map, so the long-term evaluation counts
-only changes whose old place the session saw (eval/objects.py), as it counts only objects seen enough.
-Per frame and per change with an old pose, the pixels of the old box's projected rectangle are
-sampled (at most `_SAMPLES` of them, each standing for its share of the rectangle) and a pixel sees
+only changes whose old place the session saw (eval/objects/longterm.py), as it counts only objects
+seen enough. Per frame and per change with an old pose, the pixels of the old box's projected rectangle
+are sampled (at most `_SAMPLES` of them, each standing for its share of the rectangle) and a pixel sees
 the old place when its ray enters the old box no farther than the rendered surface (+`_TOLERANCE_M`):
 the place is in view, and whatever is there now (nothing, the wall behind, another object) is seen.
 """
