@@ -33,6 +33,8 @@ from pipelines.core.plane_space import azimuth_difference
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
+from pipelines.io.tables import floorplan as plan_files
+from pipelines.io.tables import gt as gt_files
 
 MAX_ANGLE_DEG = 5.0
 MAX_DIST_M = 0.2
@@ -41,10 +43,10 @@ ROOM_IOU = 0.5
 CORNER_DIST_M = 0.2
 CORNER_ANGLE_DEG = 5.0
 NEES_DOF = 2
-GT_FLOORPLAN = "gt/floorplan.json"
+GT_FLOORPLAN = gt_files.FLOORPLAN_JSON.name
 TASK = "floorplan"
-STAGE_DIR = "floorplan"  # `semmap floorplan SCAN OUT` writes OUT/floorplan/
-TABLES = ("walls.parquet", "openings.parquet", "rooms.parquet")
+STAGE_DIR = plan_files.STAGE_DIR  # `semmap floorplan SCAN OUT` writes OUT/floorplan/
+TABLES = (plan_files.WALLS.name, plan_files.OPENINGS.name, plan_files.ROOMS.name)
 # The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
 CONFIG: dict[str, Param] = {
     "max_angle_deg": Param(
@@ -134,14 +136,14 @@ def _read(path: Path, columns: list[str]) -> dict:
 def prediction_dir(pred: Path) -> Path:
     """The floorplan stage folder of PRED: PRED/floorplan when it holds the tables, else PRED."""
     pred = Path(pred)
-    return pred / STAGE_DIR if (pred / STAGE_DIR / TABLES[0]).exists() else pred
+    return pred / STAGE_DIR if plan_files.WALLS.path(pred / STAGE_DIR).exists() else pred
 
 
 def load_prediction(pred: Path) -> Plan:
     """walls/openings/rooms.parquet of a floorplan stage folder (PRED or PRED/floorplan)."""
     d = prediction_dir(pred)
     w = _read(
-        d / TABLES[0],
+        plan_files.WALLS.path(d),
         ["start", "end", "z_min", "z_max", "thickness_m", "thickness_observed", "pps", "pps_cov"],
     )
     walls = [
@@ -157,11 +159,11 @@ def load_prediction(pred: Path) -> Plan:
         )
         for s, e, z0, z1, t, ob, p, c in zip(*w.values(), strict=True)
     ]
-    o = _read(d / TABLES[1], ["start", "end", "z_min", "z_max", "kind"])
+    o = _read(plan_files.OPENINGS.path(d), ["start", "end", "z_min", "z_max", "kind"])
     openings = [
         Quad(np.asarray(s), np.asarray(e), z0, z1, k) for s, e, z0, z1, k in zip(*o.values(), strict=True)
     ]
-    r = _read(d / TABLES[2], ["polygon"])
+    r = _read(plan_files.ROOMS.path(d), ["polygon"])
     return Plan(walls, openings, [np.asarray(p, float) for p in r["polygon"]])
 
 

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.detections.mask_files import link_or_copy, mask_name, read_mask, write_mask
 from pipelines.detections.propagation import MaskCrop, crop_mask
 from pipelines.detections.refiner import FrameInput, OutputRow, Refiner
 from pipelines.detections.smoothing import MergeCounts, TrackJoin, merge_frame
@@ -31,11 +30,14 @@ from pipelines.io.detections import (
 )
 from pipelines.io.frames import FrameLoop, tick
 from pipelines.io.inputs import DETECTIONS, SCAN, SCAN_DETECTIONS, Input
+from pipelines.io.masks import link_or_copy, mask_name, read_mask, write_mask
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.scan import DETECTIONS as DETECTIONS_TABLE
+from pipelines.io.tables.scan import MASKS_DIR, REFINE_DIR
 
-STAGE = "detections"
-TABLE = "detections.parquet"
+STAGE = REFINE_DIR
+TABLE = DETECTIONS_TABLE.name
 INPUTS = (Input(SCAN), Input(SCAN_DETECTIONS))
 OUTPUTS = (DETECTIONS,)  # OUT/detections/: objects and floorplan read it when it is in their pipeline
 
@@ -56,7 +58,7 @@ class _Writer:
         self.size = (scan.camera.width, scan.camera.height)
         self.chunks: dict[int, Detections] = {}
         self.track_ids: np.ndarray | None = None  # output id of each row's track id (None: the same)
-        (out / "masks").mkdir()
+        (out / MASKS_DIR).mkdir()
 
     def _mask(self, frame: int, det: int, source: str | None, warped: MaskCrop | None) -> str:
         """The output mask path of a row: the input mask hard-linked, a re-proposal's written, or none."""

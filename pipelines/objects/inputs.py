@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipelines.core.camera import PinholeCamera
-from pipelines.detections.mask_files import read_mask
 from pipelines.io.detections import NO_MASK, THING, Detections, read_scan_detections
 from pipelines.io.frames import FrameLoop
 from pipelines.io.inputs import DetectionsSource
+from pipelines.io.masks import read_mask
 from pipelines.io.scan_reader import Frame, Scan
 
 
