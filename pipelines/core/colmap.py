@@ -4,9 +4,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pycolmap
 
 from pipelines.core.camera import PinholeCamera
+from pipelines.core.pycolmap_safe import pycolmap
 from pipelines.core.se3 import invert_T
 
 

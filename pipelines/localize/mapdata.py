@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pycolmap
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.colmap import cam_from_world, colmap_camera
+from pipelines.core.pycolmap_safe import pycolmap
 from pipelines.errors import BadInputError
 from pipelines.io.tables.localize import KEYFRAMES, MAP_DIR, MAP_FORMAT, MAP_JSON, PLANES, POINTS, VOCABULARY
 from pipelines.localize.features import unit

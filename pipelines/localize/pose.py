@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-import pycolmap
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.colmap import cam_from_world, colmap_camera, world_cam
+from pipelines.core.pycolmap_safe import pycolmap
 from pipelines.core.se3 import invert_T
 
 

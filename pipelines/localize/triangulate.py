@@ -24,12 +24,12 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
-import pycolmap
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.colmap import cam_from_world, colmap_camera
+from pipelines.core.pycolmap_safe import pycolmap
 from pipelines.core.se3 import invert_T
 from pipelines.localize.matchers import Candidates, Similarity, match_nn
 

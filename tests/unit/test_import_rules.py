@@ -132,6 +132,24 @@ def test_tree_follows_import_rules() -> None:
     assert found == [], "\n".join(found)
 
 
+# pycolmap's first import replaces Python's SIGTERM handler with glog's (a native stack dump instead of
+# exit 143); modules import it through pipelines/core/pycolmap_safe.py, which puts the handler back.
+PYCOLMAP_IMPORTERS = {"pipelines/core/pycolmap_safe.py", "pipelines/runner/worker_signals.py"}
+
+
+def test_pycolmap_is_imported_only_through_pycolmap_safe() -> None:
+    files = [p for d in SOURCE_DIRS if (ROOT / d).is_dir() for p in sorted((ROOT / d).rglob("*.py"))]
+    known = {module_name(p, ROOT) for p in files}
+    direct = [
+        f"{p.relative_to(ROOT).as_posix()}:{line}"
+        for p in files
+        if p.relative_to(ROOT).as_posix() not in PYCOLMAP_IMPORTERS
+        for line, target in imports_of(p, ROOT, known)
+        if target.split(".")[0] == "pycolmap"
+    ]
+    assert direct == [], f"import pycolmap from pipelines.core.pycolmap_safe instead: {direct}"
+
+
 def test_known_violations_are_current() -> None:
     keys = {key for key, _ in violations(ROOT)}
     assert sorted(set(KNOWN_VIOLATIONS) - keys) == [], "fixed: delete these KNOWN_VIOLATIONS entries"

@@ -12,10 +12,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pycolmap
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.colmap import world_cam
+from pipelines.core.pycolmap_safe import pycolmap
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param
 from pipelines.io.importers.common import SourceFrame, SourceScan
