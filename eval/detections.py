@@ -38,12 +38,14 @@ from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST, read_manifest
 from pipelines.io.config import Param, resolve_config
 from pipelines.io.detections import NO_TRACK, THING, Detections, read_detections
+from pipelines.io.inputs import DETECTIONS_INPUT, SCAN, Input
 from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import DETECTIONS_PARQUET, GT_DIR, SCAN_JSON
 from pipelines.io.scan_reader import Scan
 
 TASK = "detections"
 REFINE_DIR = "detections"  # `semmap refine-detections SCAN OUT` writes OUT/detections/
+INPUTS = (DETECTIONS_INPUT, Input(SCAN))  # PRED (refined, else the scan's own), then the scan holding gt/
 OBJECT_VISIBILITY = f"{GT_DIR}/object_visibility.parquet"
 OBJECTS = f"{GT_DIR}/objects.parquet"
 VGA_AREA = 640.0 * 480.0

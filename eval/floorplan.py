@@ -33,6 +33,7 @@ from pipelines.core.plane_space import azimuth_difference
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
+from pipelines.io.inputs import SCAN, Input
 
 MAX_ANGLE_DEG = 5.0
 MAX_DIST_M = 0.2
@@ -44,6 +45,7 @@ NEES_DOF = 2
 GT_FLOORPLAN = "gt/floorplan.json"
 TASK = "floorplan"
 STAGE_DIR = "floorplan"  # `semmap floorplan SCAN OUT` writes OUT/floorplan/
+INPUTS = (Input(STAGE_DIR), Input(SCAN))  # PRED, then the scan holding gt/
 TABLES = ("walls.parquet", "openings.parquet", "rooms.parquet")
 # The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
 CONFIG: dict[str, Param] = {

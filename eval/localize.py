@@ -23,9 +23,11 @@ from pipelines.core.se3 import project_to_so3
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import resolve_config
+from pipelines.io.inputs import SCAN, Input
 
 TASK = "localize"
 STAGE_DIR, POSES = "localize", "poses.parquet"
+INPUTS = (Input(STAGE_DIR), Input(SCAN))  # PRED, then the scan of the true poses
 TRAJECTORY, FRAMES = Path("gt") / "trajectory.parquet", Path("frames.parquet")
 # (translation m, rotation deg, key)
 THRESHOLDS = (

@@ -15,11 +15,22 @@ if TYPE_CHECKING:
     from pipelines.runner.run import ScanRun
 
 
-def _stage_list() -> str:
-    """The Stages section of the help: one line per stage a pipeline file can name."""
-    from pipelines.runner.registry import STAGES  # imports every stage and evaluation
+def stage_lines() -> list[str]:
+    """One line per stage a pipeline file can name: NAME: INPUTS → OUTPUTS, then its summary (`?`: an
+    optional input, `else`: what it reads when no entry writes the kind); from the declarations."""
+    from pipelines.runner.registry import catalogue  # imports every stage and evaluation
 
-    return "\b\nStages:\n" + "\n".join(f"  {name}: {s.summary}" for name, s in STAGES.items())
+    lines = []
+    for s in catalogue():
+        reads = ", ".join(i["text"] for i in s["inputs"]) or "SOURCE"
+        writes = ", ".join(s["outputs"]) or "report"
+        lines += [f"  {s['stage']}: {reads} → {writes}", f"      {s['summary']}"]
+    return lines
+
+
+def _stage_list() -> str:
+    """The Stages section of the help."""
+    return "\b\nStages (inputs → outputs; ?: optional):\n" + "\n".join(stage_lines())
 
 
 @click.command(
@@ -30,23 +41,38 @@ def _stage_list() -> str:
 artifacts are up to date are skipped. One summary at the end: each stage (ran or up to date, time,
 where it wrote) and the headline metrics of the evaluations. With an `import` stage SCAN is the
 dataset folder and the other stages read OUT/scan/. Pipeline format: docs/batch.md; the stages
-are listed below.
+are listed below (`semmap run --list`, with --json machine readable).
 
 \b
 Example:
   semmap run example_data/pipeline_home.toml example_data/home3 out/home3
   semmap run example_data/pipeline_home.toml example_data/home3 out/home3 --json | jq .metrics
+  semmap run --list
 """,
 )
-@click.argument("pipeline", type=click.Path(path_type=Path))
-@click.argument("scan", type=click.Path(path_type=Path))
-@click.argument("out", type=click.Path(path_type=Path))
+@click.argument("pipeline", type=click.Path(path_type=Path), required=False)
+@click.argument("scan", type=click.Path(path_type=Path), required=False)
+@click.argument("out", type=click.Path(path_type=Path), required=False)
+@click.option("--list", "list_stages", is_flag=True, help="List the stages a pipeline can name, and exit.")
 @force_option("every stage's output")
 @strict_option
 @command
-def run(pipeline: Path, scan: Path, out: Path, force: bool, strict: bool, ui: Ui) -> None:
+def run(
+    pipeline: Path | None, scan: Path | None, out: Path | None, list_stages: bool, force: bool, strict: bool,
+    ui: Ui,
+) -> None:  # fmt: skip
     from pipelines.runner.pipeline_file import load_pipeline
+    from pipelines.runner.registry import catalogue
     from pipelines.runner.run import run_scan
+
+    if list_stages:
+        if ui.as_json:
+            ui.print_json(catalogue())
+        else:
+            click.echo("\n".join(stage_lines()))
+        return
+    if pipeline is None or scan is None or out is None:
+        raise click.UsageError("PIPELINE, SCAN and OUT are required (or --list)")
 
     plan = load_pipeline(pipeline)
     result = run_scan(plan, scan.name, scan, out, force=force, strict=strict, progress=ui.progress())
@@ -73,6 +99,6 @@ def show_scan(ui: Ui, result: ScanRun, title: str) -> None:
     )
     values = {(stage, metric): v for stage, metric, v, _ in result.metrics}
     for s in result.stages:
-        keys = [k for k in STAGES[s.stage].headline if (s.stage, k) in values]
+        keys = [k for k in STAGES[s.definition].headline if (s.stage, k) in values]
         if keys:
             ui.table(f"{s.stage} → {s.out_dir}/report.md", [(k, values[s.stage, k]) for k in keys])

@@ -62,6 +62,7 @@ from eval.objects.point import (
 from eval.report import Report, default_out
 from pipelines.core.boxes3d import iou_matrix
 from pipelines.io.config import Param, resolve_config
+from pipelines.io.inputs import SCAN, Input
 
 __all__ = [
     "CONFIG",
@@ -87,6 +88,7 @@ __all__ = [
 ]
 
 TASK = "objects"
+INPUTS = (Input(STAGE_DIR), Input(SCAN))  # PRED, then the scan holding gt/
 CONFIG: dict[str, Param] = {
     "min_visible_px": Param(
         2000.0,

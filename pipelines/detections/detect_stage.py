@@ -41,11 +41,14 @@ from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
 from pipelines.io.frames import FrameLoop, tick
+from pipelines.io.inputs import SCAN, SCAN_DETECTIONS, Input
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Frame, Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
 
 STAGE = "detect"
+INPUTS = (Input(SCAN),)
+OUTPUTS = (SCAN_DETECTIONS,)  # into the working scan (detections.parquet + masks/)
 MASKS = "masks"
 _MASK_WRITERS = 2
 _MAX_PENDING_WRITES = 64

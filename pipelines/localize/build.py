@@ -18,6 +18,7 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.frames import FrameLoop
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -35,6 +36,8 @@ from pipelines.localize.retrieval import train_vocabulary, vlad
 from pipelines.localize.triangulate import triangulate
 
 FLOORPLAN_WALLS = Path("floorplan") / "walls.parquet"
+INPUTS = (Input(SCAN), Input(FLOORPLAN_WALLS.parent.name, optional=True))  # walls as map planes
+OUTPUTS = (STAGE,)
 
 
 def select_frames(scan: Scan, stride: int, offset: int) -> list[int]:

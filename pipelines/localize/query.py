@@ -18,6 +18,7 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.frames import FrameLoop, skipped_warnings, tick
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -30,6 +31,7 @@ from pipelines.localize.features import (
     unit,
 )
 from pipelines.localize.mapdata import MAP_JSON, LocalMap, load_map, map_dir
+from pipelines.localize.mapdata import STAGE as MAP_STAGE
 from pipelines.localize.matchers import Candidates, Matches, Similarity, match_coplamatch, match_nn
 from pipelines.localize.planes import segment_planes
 from pipelines.localize.pose import estimate_pose, select_pose, unique_count
@@ -37,6 +39,8 @@ from pipelines.localize.retrieval import rank, vlad
 
 STAGE = "localize"
 POSES = "poses.parquet"
+INPUTS = (Input(MAP_STAGE), Input(SCAN))  # the map, and the queries (a scan)
+OUTPUTS = (STAGE,)
 _STEPS = ("detect", "describe", "query_planes", "retrieval", "match", "pose")
 POSES_SCHEMA = pa.schema([
     ("frame", pa.int64()), ("localized", pa.bool_()), ("reason", pa.string()),

@@ -10,6 +10,7 @@ import numpy as np
 
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.inputs import Input
 from pipelines.io.stage import StageResult
 from pipelines.places.artifacts import (
     FLOORPLAN_PNG,
@@ -33,6 +34,8 @@ from pipelines.places.mapio import (
 )
 
 STAGE = "places"
+INPUTS = (Input(OBJECTS), Input(FLOORPLAN, optional=True))  # MAP/objects, MAP/floorplan (rooms)
+OUTPUTS = (STAGE,)
 DRIVERS = 3
 
 

@@ -11,16 +11,21 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from pipelines.errors import BadInputError
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.labels import COCO_LABELS
 from pipelines.places.artifacts import PLACES_PARQUET, write_views
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
-from pipelines.places.mapio import read_places_file, read_rooms, read_walls
+from pipelines.places.mapio import FLOORPLAN, read_places_file, read_rooms, read_walls
 from pipelines.places.path import load_path
 from pipelines.places.schedule import run_schedule
 from pipelines.places.viewmodel import ViewModel
 
 STAGE = "places"
+VIEWS = "views"  # the views table of a pipeline's plan-views (OUT/plan_views/)
+# the scan (its poses: the default robot path), MAP/floorplan (rooms, walls), what MAP/places knows
+INPUTS = (Input(SCAN), Input(FLOORPLAN), Input(STAGE, optional=True))
+OUTPUTS = (VIEWS,)
 
 
 def known_beliefs(map_dir: Path, places: Places, categories: list[str]) -> np.ndarray:

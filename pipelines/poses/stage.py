@@ -29,10 +29,14 @@ from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.frames import FrameLoop
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress
 from pipelines.poses.registration import candidate_pairs, measure, world_cloud
+
+INPUTS = (Input(SCAN),)
+OUTPUTS = (SCAN,)  # DST is a scan: in a pipeline, the working scan of the stages after it
 
 
 def prior_inflation(timestamps: np.ndarray, correlation_s: float) -> float:

@@ -1,4 +1,5 @@
-"""What a stage adapter gets from the runner: the scan being processed, where outputs go, how to behave."""
+"""What a stage adapter gets from the runner: one pipeline entry's inputs resolved to paths, where its
+outputs go, how to behave."""
 
 from __future__ import annotations
 
@@ -6,32 +7,33 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pipelines.io.inputs import SCAN
 from pipelines.io.stage import Progress, SilentProgress
 
-IMPORTED_SCAN = "scan"  # OUT/scan/: the working scan when the pipeline imports its source
 
-
-@dataclass
+@dataclass(frozen=True)
 class RunContext:
-    """One scan's run: SOURCE (a scan folder, or a dataset folder when the pipeline imports), OUT, the
-    names of the pipeline's stages, the stage flags, and the OUT folder of each artifact kind a stage
-    of the pipeline writes (Pipeline.folders)."""
+    """One entry of a pipeline on one scan: SOURCE (the scan, or the dataset folder an `import` reads),
+    OUT, `root` (OUT, or OUT/<entry> for a further entry of a stage: the stage writes root/<its folder>),
+    `folder` (where its outputs go; None for a stage writing into the working scan), `inputs` (each kind
+    it reads → the folder of the entry that wrote it; `scan` → the working scan), and the stage flags."""
 
     source: Path
     out: Path
-    stages: frozenset[str]
+    root: Path
+    folder: Path | None
+    inputs: Mapping[str, Path]
     progress: Progress = field(default_factory=SilentProgress)
     force: bool = False
     strict: bool = False
-    folders: Mapping[str, str] = field(default_factory=dict)
 
     def upstream(self, kind: str) -> Path | None:
-        """OUT/<folder> of the pipeline's stage writing `kind`, None when none does (the reading stage
-        then falls back to the scan's own artifact, as its Input declares)."""
-        folder = self.folders.get(kind)
-        return None if folder is None else self.out / folder
+        """The folder of the pipeline's entry writing `kind`, None when none does (the reading stage then
+        falls back to the scan's own artifact, as its Input declares)."""
+        return self.inputs.get(kind)
 
     @property
     def scan_root(self) -> Path:
-        """The scan the stages read: OUT/scan/ when the pipeline imports its source, else SOURCE."""
-        return self.out / IMPORTED_SCAN if "import" in self.stages else self.source
+        """The working scan: the latest `scan` output before this entry (import, refine-poses), else
+        SOURCE."""
+        return self.inputs[SCAN]

@@ -1,70 +1,105 @@
-"""The order stages run in, derived from what each stage declares it reads and writes (registry.py):
-a stage runs after the pipeline's producers of every kind it reads (of its fallback kind when no stage
-writes the kind itself), ties in registry order.
+"""The order a pipeline's entries run in and what each reads, derived from what their stages declare they
+read and write (registry.py): an entry runs after every other entry writing a kind it reads (its
+fallback kind when none writes the kind itself), or after the one entry its section names for that kind
+(`objects = "objects-voxels"`); ties in registry order, then in the order `stages` lists them.
 
 Kinds of the scan (`scan`, `scan.detections`) need no producer: the scan given may hold them. Any other
-kind a stage requires must have a producer in the pipeline.
+kind an entry requires must have a producer in the pipeline.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipelines.errors import ConfigError
-from pipelines.io.inputs import Input, in_scan
-from pipelines.runner.registry import StageDef
+from pipelines.io.inputs import SCAN, Input, in_scan
+from pipelines.runner.registry import STAGES, StageDef
 
 
-def producers(kind: str, chosen: Sequence[str], registry: Mapping[str, StageDef]) -> list[str]:
-    """The chosen stages that write `kind`, in registry order."""
-    return [n for n in registry if n in chosen and kind in registry[n].outputs]
+@dataclass(frozen=True)
+class Entry:
+    """One entry of a pipeline: its name (the section), its stage, and the entries its section names for
+    input kinds (`picks`: kind → entry)."""
+
+    name: str
+    stage: StageDef
+    picks: Mapping[str, str] = field(default_factory=dict)
 
 
-def source_stages(
-    stage: StageDef, inp: Input, chosen: Sequence[str], registry: Mapping[str, StageDef]
-) -> list[str]:
-    """The chosen stages `stage` reads `inp` from: the producers of its kind, else of its fallback."""
+def producers(kind: str, entries: Sequence[Entry]) -> list[str]:
+    """The entries that write `kind`, in the given order."""
+    return [e.name for e in entries if kind in e.stage.outputs]
+
+
+def source_entries(entry: Entry, inp: Input, entries: Sequence[Entry]) -> list[str]:
+    """The entries `entry` may read `inp` from: the one it picks, else the producers of its kind, else of
+    its fallback kind."""
+    if inp.kind in entry.picks:
+        return [entry.picks[inp.kind]]
     for kind in (inp.kind, inp.fallback):
-        found = [] if kind is None else [n for n in producers(kind, chosen, registry) if n != stage.name]
+        found = [] if kind is None else [n for n in producers(kind, entries) if n != entry.name]
         if found:
             return found
     return []
 
 
-def predecessors(stage: StageDef, chosen: Sequence[str], registry: Mapping[str, StageDef]) -> set[str]:
-    """The chosen stages that must run before `stage`."""
-    return {n for inp in stage.inputs for n in source_stages(stage, inp, chosen, registry)}
+def predecessors(entry: Entry, entries: Sequence[Entry]) -> set[str]:
+    """The entries that must run before `entry`."""
+    return {n for inp in entry.stage.inputs for n in source_entries(entry, inp, entries)}
 
 
-def missing_input(stage: StageDef, chosen: Sequence[str], registry: Mapping[str, StageDef]) -> str | None:
-    """The problem of the first required input that no chosen stage writes (and the scan cannot hold),
-    or None."""
-    for inp in stage.inputs:
-        if inp.optional or in_scan(inp.kind) or source_stages(stage, inp, chosen, registry):
+def missing_input(entry: Entry, entries: Sequence[Entry]) -> str | None:
+    """The problem of the first required input that no entry writes (and the scan cannot hold), or None."""
+    for inp in entry.stage.inputs:
+        if inp.optional or in_scan(inp.kind) or source_entries(entry, inp, entries):
             continue
-        writers = " or ".join(map(repr, producers(inp.kind, list(registry), registry)))
-        return f"stage {stage.name!r} needs {writers} in `stages` (it reads {inp.kind})"
+        writers = " or ".join(repr(s.name) for s in STAGES.values() if inp.kind in s.outputs)
+        return f"stage {entry.name!r} needs {writers} in `stages` (it reads {inp.kind})"
     return None
 
 
-def dependency_order(names: Sequence[str], registry: Mapping[str, StageDef], source: Path) -> list[str]:
-    """`names` sorted so that every stage follows its predecessors (Kahn's algorithm, taking the ready
-    stage first in registry order). ConfigError (naming `source`) for a missing required input."""
-    for name in names:
-        problem = missing_input(registry[name], names, registry)
+def dependency_order(entries: Sequence[Entry], source: Path) -> list[Entry]:
+    """`entries` sorted so that every entry follows its predecessors (Kahn's algorithm, taking the ready
+    entry first in registry order, then in listing order). ConfigError (naming `source`) for a missing
+    required input or a cycle."""
+    for entry in entries:
+        problem = missing_input(entry, entries)
         if problem:
             raise ConfigError(source, problem)
-    rank = {name: i for i, name in enumerate(registry)}
-    waiting = {name: predecessors(registry[name], names, registry) for name in names}
-    order: list[str] = []
+    registry = list(STAGES)
+    rank = {e.name: (registry.index(e.stage.name), i) for i, e in enumerate(entries)}
+    by_name = {e.name: e for e in entries}
+    waiting = {e.name: predecessors(e, entries) for e in entries}
+    order: list[Entry] = []
     while waiting:
         ready = [n for n, before in waiting.items() if not before]
         if not ready:
             raise ConfigError(source, f"stages {', '.join(sorted(waiting))} depend on each other")
         first = min(ready, key=rank.__getitem__)
-        order.append(first)
+        order.append(by_name[first])
         del waiting[first]
         for before in waiting.values():
             before.discard(first)
     return order
+
+
+def resolve_sources(order: Sequence[Entry]) -> dict[str, dict[str, str | None]]:
+    """For each entry (in run order), each kind it reads → the entry it reads it from: the latest one
+    before it. `scan` → None when it is SOURCE; other kinds of the scan are the working scan's, and a
+    kind no entry writes is absent (the stage falls back, as its Input declares)."""
+    writes = {e.name: e.stage.outputs for e in order}
+    out: dict[str, dict[str, str | None]] = {}
+    for i, entry in enumerate(order):
+        earlier = order[:i]
+        found: dict[str, str | None] = {}
+        for inp in entry.stage.inputs:
+            if not in_scan(inp.kind):
+                chosen = [n for n in source_entries(entry, inp, earlier) if inp.kind in writes[n]]
+                if chosen:
+                    found[inp.kind] = chosen[-1]
+        scans = producers(SCAN, earlier)
+        found[SCAN] = scans[-1] if scans else None
+        out[entry.name] = found
+    return out

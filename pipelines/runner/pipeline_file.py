@@ -1,12 +1,20 @@
 """PIPELINE.toml: which stages to run and how each is configured (docs/batch.md).
 
     name = "synth-eval"
-    stages = ["floorplan", "eval-floorplan"]
+    stages = ["floorplan", "objects", "objects-voxels", "eval-objects-voxels"]
 
     [floorplan]
     preset = "default"            # a named preset of the stage
     config = "floorplan.toml"     # a TOML file of keys, relative to this file
     set = { max_depth_m = 4.0 }   # single keys, applied last
+
+    [objects-voxels]              # a further entry of a stage: `stage` names it
+    stage = "objects"             # it writes OUT/objects-voxels/objects/
+    backend = "voxels"
+
+    [eval-objects-voxels]
+    stage = "eval-objects"        # its report goes to OUT/eval/objects-voxels/
+    objects = "objects-voxels"    # an input kind → the entry it is read from
 
 A section may also hold the stage's own options (e.g. `backend` of objects, `model` of detect).
 Everything is resolved and checked when the file is loaded, so a batch fails before any scan starts.
@@ -21,26 +29,36 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from eval.report import EVAL_DIR
 from pipelines.errors import ConfigError
 from pipelines.io.artifacts import fingerprint_config
 from pipelines.io.config import resolve_config
-from pipelines.io.inputs import in_scan
-from pipelines.runner.order import dependency_order, predecessors
+from pipelines.io.stage import Progress
+from pipelines.runner.context import RunContext
+from pipelines.runner.order import Entry, dependency_order, predecessors, resolve_sources
 from pipelines.runner.registry import STAGES, StageDef
 
-_SECTION_KEYS = ("preset", "config", "set")
+_SECTION_KEYS = ("preset", "config", "set", "stage")
+# OUT's folders of the stages: a further entry's name (its own OUT/<name>/) must not be one of them
+_RESERVED = {EVAL_DIR, *(s.folder.split("/")[0] for s in STAGES.values() if s.folder)}
 
 
 @dataclass(frozen=True)
 class PlannedStage:
-    """A stage as the pipeline runs it: its options and configuration resolved, and the fingerprint of
-    its configuration together with that of every stage it follows (what its artifacts depend on)."""
+    """An entry as the pipeline runs it: its options and configuration resolved, the fingerprint of its
+    configuration together with that of every entry it follows (what its artifacts depend on), what it
+    reads (`sources`: kind → entry; `scan` → None for SOURCE), and where it writes, relative to OUT
+    (`root`: "" or its own folder for a further entry of a stage; `folder`: its outputs, None when it
+    writes into the working scan)."""
 
     name: str
     definition: StageDef
     options: dict[str, Any]
     config: dict[str, Any]
     fingerprint: str
+    sources: Mapping[str, str | None]
+    root: str
+    folder: str | None
 
 
 @dataclass(frozen=True)
@@ -53,15 +71,19 @@ class Pipeline:
     def names(self) -> frozenset[str]:
         return frozenset(s.name for s in self.stages)
 
-    @property
-    def folders(self) -> dict[str, str]:
-        """Each artifact kind the pipeline's stages write into OUT, with its folder (kind → folder)."""
-        return {
-            kind: s.definition.folder
-            for s in self.stages
-            for kind in s.definition.outputs
-            if s.definition.folder is not None and not in_scan(kind)
-        }
+    def context(
+        self, stage: PlannedStage, source: Path, out: Path, progress: Progress, force: bool, strict: bool
+    ) -> RunContext:
+        """What `stage`'s adapter gets on one scan: its inputs as paths under OUT (SOURCE for the scan
+        when no entry before it writes one)."""
+        by_name = {s.name: s for s in self.stages}
+
+        def where(entry: str | None) -> Path:
+            return source if entry is None else out / str(by_name[entry].folder)
+
+        inputs = {kind: where(entry) for kind, entry in stage.sources.items()}
+        folder = None if stage.folder is None else out / stage.folder
+        return RunContext(source, out, out / stage.root, folder, inputs, progress, force, strict)
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -87,40 +109,73 @@ def load_pipeline(path: str | Path) -> Pipeline:
     names = data.get("stages")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise ConfigError(path, "`stages` must be a non-empty list of stage names")
-    unknown = [n for n in names if n not in STAGES]
-    if unknown:
-        raise ConfigError(path, f"unknown stage {unknown[0]!r} (valid stages: {', '.join(STAGES)})")
     if len(set(names)) != len(names):
         raise ConfigError(path, "a stage is listed twice in `stages`")
     extra = sorted(set(data) - {"name", "stages", *names})
     if extra:
         raise ConfigError(path, f"unknown key or section {extra[0]!r} (sections are named after `stages`)")
-    order = dependency_order(names, STAGES, path)
-    resolved = {n: _resolve(path, STAGES[n], data.get(n, {})) for n in order}
+    sections = {n: data.get(n, {}) for n in names}
+    entries = [_entry(path, n, sections[n], names) for n in names]
+    order = dependency_order(entries, path)
+    resolved = {e.name: _resolve(path, e, sections[e.name]) for e in order}
+    sources = resolve_sources(order)
     planned = []
-    for n in order:
-        chain = _ancestors(n, order) | {n}
+    for e in order:
+        chain = _ancestors(e, order) | {e.name}
         fp = fingerprint_config({s: resolved[s] for s in sorted(chain)})
-        planned.append(PlannedStage(n, STAGES[n], resolved[n][0], resolved[n][1], fp))
+        root, folder = _place(e)
+        planned.append(PlannedStage(e.name, e.stage, *resolved[e.name], fp, sources[e.name], root, folder))
     return Pipeline(path.absolute(), str(data.get("name", path.stem)), tuple(planned))
 
 
-def _ancestors(name: str, chosen: list[str]) -> set[str]:
+def _entry(path: Path, name: str, section: Any, names: list[str]) -> Entry:
+    """The entry `name` of `stages`: its stage (`stage = …` of its section, else its name) and the entries
+    its section names for input kinds."""
+    where = f"[{name}]"
+    if not isinstance(section, Mapping):
+        raise ConfigError(path, f"{where} must be a table")
+    stage = section.get("stage", name)
+    if stage not in STAGES:
+        what = f"stage {stage!r}" if "stage" in section else f"stage {name!r}"
+        raise ConfigError(path, f"unknown {what} (valid stages: {', '.join(STAGES)})")
+    if name != stage and (name in STAGES or name in _RESERVED):
+        raise ConfigError(
+            path, f"{where}: a further entry of {stage!r} needs a name of its own, not {name!r}"
+        )
+    definition = STAGES[stage]
+    picks = {k: section[k] for k in definition.pickable if k in section}
+    for kind, other in picks.items():
+        if other not in names or other == name:
+            raise ConfigError(path, f"{where}: `{kind}` must name another entry of `stages`, not {other!r}")
+    return Entry(name, definition, picks)
+
+
+def _place(entry: Entry) -> tuple[str, str | None]:
+    """(root, folder) of an entry under OUT: a stage's first entry writes OUT/<its folder>; a further
+    one its own OUT/<entry>/<folder> (an evaluation OUT/eval/<entry without eval->/)."""
+    folder = entry.stage.folder
+    if entry.name == entry.stage.name or folder is None:
+        return "", folder
+    if entry.stage.report:
+        return "", f"{EVAL_DIR}/{entry.name.removeprefix('eval-')}"
+    return entry.name, f"{entry.name}/{folder}"
+
+
+def _ancestors(entry: Entry, order: list[Entry]) -> set[str]:
+    by_name = {e.name: e for e in order}
     found: set[str] = set()
-    todo = [name]
+    todo = [entry]
     while todo:
-        for p in predecessors(STAGES[todo.pop()], chosen, STAGES) - found:
+        for p in predecessors(todo.pop(), order) - found:
             found.add(p)
-            todo.append(p)
+            todo.append(by_name[p])
     return found
 
 
-def _resolve(path: Path, stage: StageDef, section: Any) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The stage's (options, config) from its section of the pipeline file."""
-    where = f"[{stage.name}]"
-    if not isinstance(section, Mapping):
-        raise ConfigError(path, f"{where} must be a table")
-    allowed = (*_SECTION_KEYS, *stage.options)
+def _resolve(path: Path, entry: Entry, section: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The entry's (options, config) from its section of the pipeline file."""
+    where, stage = f"[{entry.name}]", entry.stage
+    allowed = (*_SECTION_KEYS, *stage.options, *stage.pickable)
     bad = [k for k in section if k not in allowed]
     if bad:
         raise ConfigError(path, f"{where}: unknown key {bad[0]!r} (valid keys: {', '.join(allowed)})")

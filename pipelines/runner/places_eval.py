@@ -13,10 +13,12 @@ from typing import Any
 from eval import places as places_eval
 from eval.report import Report
 from pipelines.io.config import ConfigSpec, resolve_config
+from pipelines.io.inputs import SCAN, Input
 from pipelines.places import SIM_CONFIG
 from pipelines.places.simulate import simulate_policies
 
 CONFIG: ConfigSpec = SIM_CONFIG
+INPUTS = (Input(SCAN),)  # a synthetic scan: its gt/layout.json and gt/trajectory.parquet
 
 
 def evaluate_places(scan: Path, config: dict[str, Any] | None = None) -> Report:

@@ -1,33 +1,47 @@
-"""The stages a pipeline file can name: one entry each, mapping the name to its adapter (stages.py), its
-own keys, its configuration keys and presets, and the artifact kinds it reads and writes.
+"""Every stage and evaluation a pipeline file can name: its adapter (stages.py), its own keys, its
+configuration keys and presets, and the artifact kinds it reads and writes.
 
-The kinds are the stages' own declarations (`INPUTS`/`OUTPUTS` of the stage module, pipelines/io/inputs.py);
-the run order and what each stage reads (refined detections when refine-detections is in the pipeline)
-are derived from them in order.py. A new stage (places, localize, their evaluations) is one more entry
-here and one adapter in stages.py.
+The kinds are the stages' own declarations (`INPUTS`/`OUTPUTS` of the stage or evaluation module,
+pipelines/io/inputs.py), never written here: the run order, what each entry reads and `semmap run
+--list` are derived from them (order.py, pipeline_file.py). A new stage is one more entry here, one
+adapter in stages.py and the declarations in its module.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import partial
+from types import ModuleType
 from typing import Any
 
 from eval import detections as eval_detections
 from eval import floorplan as eval_floorplan
+from eval import localize as eval_localize
 from eval import objects as eval_objects
-from pipelines.detections import detect_config, refine_config, refine_stage
+from eval.places import HEADLINE as PLACES_HEADLINE
+from eval.report import EVAL_DIR
+from pipelines.detections import detect_config, detect_stage, refine_config, refine_stage
 from pipelines.detections.runners import architectures
 from pipelines.floorplan import config as floorplan_config
 from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.config import ConfigSpec, Param
 from pipelines.io.importers import IMPORTERS
-from pipelines.io.inputs import DETECTIONS_INPUT, SCAN, SCAN_DETECTIONS, Input
+from pipelines.io.importers import common as import_common
+from pipelines.io.inputs import Input, in_scan
 from pipelines.io.stage import StageResult
+from pipelines.localize import build as build_map_stage
+from pipelines.localize import config as localize_config
+from pipelines.localize import query as query_stage
 from pipelines.objects import stage as objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.config import BACKEND_BOXES
-from pipelines.runner import stages
+from pipelines.places import config as places_config
+from pipelines.places import stage as places_stage
+from pipelines.places import views as plan_views_stage
+from pipelines.poses import config as poses_config
+from pipelines.poses import stage as poses_stage
+from pipelines.runner import places_eval, stages
 from pipelines.runner.context import RunContext
 
 
@@ -46,24 +60,31 @@ class StageConfig:
 class StageDef:
     """One stage of the registry (see the module docstring).
 
-    `inputs`: the artifact kinds it reads; `outputs`: the kinds it writes, into OUT/`folder` (kinds of
-    the scan, pipelines/io/inputs.in_scan, into the working scan). `report`: the stage writes
-    report.json, whose numbers go into the history; `headline`: its keys that reports plot. `paths`:
-    options that are file paths (relative ones are taken from the pipeline file's folder).
+    `inputs`/`outputs`: the artifact kinds it reads and writes (its module's INPUTS/OUTPUTS); outputs go
+    into OUT/`folder` (kinds of the scan, pipelines/io/inputs.in_scan, into the working scan: `folder`
+    None). `report`: the stage writes report.json, whose numbers go into the history; `headline`: its
+    keys that summaries show. `paths`: options that are file paths (relative ones are taken from the
+    pipeline file's folder).
     """
 
     name: str
     summary: str
     run: Callable[[RunContext, dict[str, Any], dict[str, Any]], StageResult]
     config: Callable[[Mapping[str, Any]], StageConfig]
+    inputs: tuple[Input, ...]
+    outputs: tuple[str, ...] = ()
+    folder: str | None = None
     options: ConfigSpec = field(default_factory=dict)
     required: tuple[str, ...] = ()
     paths: tuple[str, ...] = ()
-    inputs: tuple[Input, ...] = ()
-    outputs: tuple[str, ...] = ()
-    folder: str | None = None
     report: bool = False
     headline: tuple[str, ...] = ()
+
+    @property
+    def pickable(self) -> tuple[str, ...]:
+        """The input kinds a pipeline section may point at another entry (`objects = "objects-voxels"`):
+        those of stage folders (the scan's kinds are always the working scan's)."""
+        return tuple(i.kind for i in self.inputs if not in_scan(i.kind))
 
 
 def _static(spec: ConfigSpec, presets: Mapping[str, Mapping[str, Any]] | None = None) -> Callable:
@@ -75,14 +96,48 @@ def _objects_config(options: Mapping[str, Any]) -> StageConfig:
     return StageConfig(backend.config, backend.presets, backend.default_preset, {"backend": backend.name})
 
 
+# every evaluation's own key: the scan whose gt/ (or poses) is the truth
+GT_OPTION: ConfigSpec = {"gt": Param("", "the scan holding the truth ('': the working scan)")}
+
+
+def _evaluation(
+    task: str,
+    module: ModuleType,
+    spec: ConfigSpec,
+    headline: tuple[str, ...],
+    run: Callable | None = None,
+    what: str | None = None,
+) -> StageDef:
+    """An evaluation entry: `module.INPUTS` (what it judges first, then the scan of the truth), its
+    report into OUT/eval/TASK/; `run` defaults to `module.evaluate` of the first input."""
+    what = what or module.INPUTS[0].kind
+    return StageDef(
+        f"eval-{task}",
+        f"{what} against the truth → {EVAL_DIR}/{task}/ (report.json, report.md)",
+        run or partial(stages.run_evaluation, module.evaluate),
+        _static(spec),
+        module.INPUTS,
+        folder=f"{EVAL_DIR}/{task}",
+        options=GT_OPTION,
+        paths=("gt",),
+        report=True,
+        headline=headline,
+    )
+
+
+_PLACES_POLICIES = places_config.SIM_CONFIG["policies"].default
+
 STAGES: dict[str, StageDef] = {
     s.name: s
     for s in (
         StageDef(
             "import",
-            "SOURCE (a dataset folder) → OUT/scan/, which the other stages then read",
+            "SOURCE (a dataset folder) → scan/, the working scan of the stages after it",
             stages.run_import,
             lambda options: StageConfig(IMPORTERS[options["format"]].CONFIG),
+            import_common.INPUTS,
+            import_common.OUTPUTS,
+            "scan",
             options={
                 "format": Param("", "the dataset format (semmap import FORMAT)", ("", *IMPORTERS)),
                 "stride": Param(1, "keep every N-th frame"),
@@ -93,13 +148,23 @@ STAGES: dict[str, StageDef] = {
                 ),
             },
             required=("format",),
-            outputs=(SCAN,),
+        ),
+        StageDef(
+            "refine-poses",
+            "poses smoothed against the scan's own depth → poses/, the working scan after it",
+            stages.run_refine_poses,
+            _static(poses_config.CONFIG, poses_config.PRESETS),
+            poses_stage.INPUTS,
+            poses_stage.OUTPUTS,
+            "poses",
         ),
         StageDef(
             "detect",
             "an ONNX detector into the working scan's detections.parquet (semmap detect)",
             stages.run_detect,
             _static(detect_config.CONFIG, detect_config.PRESETS),
+            detect_stage.INPUTS,
+            detect_stage.OUTPUTS,
             options={
                 "model": Param("", "the detector's ONNX file"),
                 "arch": Param("", "its architecture", ("", *architectures())),
@@ -107,64 +172,114 @@ STAGES: dict[str, StageDef] = {
             },
             required=("model", "arch"),
             paths=("model", "labels"),
-            inputs=(Input(SCAN),),
-            outputs=(SCAN_DETECTIONS,),
         ),
         StageDef(
             "refine-detections",
-            "spatio-temporal refinement of the scan's detections → OUT/detections/",
+            "spatio-temporal refinement of the scan's detections → detections/",
             stages.run_refine,
             _static(refine_config.CONFIG, refine_config.PRESETS),
-            inputs=refine_stage.INPUTS,
-            outputs=refine_stage.OUTPUTS,
-            folder=refine_stage.STAGE,
+            refine_stage.INPUTS,
+            refine_stage.OUTPUTS,
+            refine_stage.STAGE,
         ),
         StageDef(
             "floorplan",
-            "Sigma-FP floor plan → OUT/floorplan/ (wall masks from OUT/detections when refined)",
+            "Sigma-FP floor plan → floorplan/ (wall masks from the refined detections when there)",
             stages.run_floorplan,
             _static(floorplan_config.CONFIG, floorplan_config.PRESETS),
-            inputs=floorplan_stage.INPUTS,
-            outputs=floorplan_stage.OUTPUTS,
-            folder=floorplan_stage.STAGE,
+            floorplan_stage.INPUTS,
+            floorplan_stage.OUTPUTS,
+            floorplan_stage.STAGE,
         ),
         StageDef(
             "objects",
-            "object instance map of the detections (OUT/detections when refined, else the scan's) →"
-            " OUT/objects/ (walls from OUT/floorplan)",
+            "object instance map (boxes or voxels) of the detections, refined when there → objects/",
             stages.run_objects,
             _objects_config,
+            objects_stage.INPUTS,
+            objects_stage.OUTPUTS,
+            objects_stage.STAGE,
             options={"backend": Param(BACKEND_BOXES, "object primitive", tuple(BACKENDS))},
-            inputs=objects_stage.INPUTS,
-            outputs=objects_stage.OUTPUTS,
-            folder=objects_stage.STAGE,
         ),
         StageDef(
-            "eval-floorplan",
-            "OUT/floorplan against gt/floorplan.json → OUT/eval/floorplan/",
-            stages.run_eval_floorplan,
-            _static({}),
-            inputs=(Input(floorplan_stage.STAGE), Input(SCAN)),
-            report=True,
-            headline=eval_floorplan.HEADLINE_KEYS,
+            "places",
+            "place categorization from the mapped objects (rooms of the floor plan) → places/",
+            stages.run_places,
+            _static(places_config.CONFIG, places_config.PRESETS),
+            places_stage.INPUTS,
+            places_stage.OUTPUTS,
+            places_stage.STAGE,
+            options={"places": Param("", "JSON file of place polygons ('': the floor plan's rooms)")},
+            paths=("places",),
         ),
         StageDef(
-            "eval-detections",
-            "OUT/detections (or the scan's own detections) against the truth → OUT/eval/detections/",
-            stages.run_eval_detections,
-            _static(eval_detections.CONFIG),
-            inputs=(DETECTIONS_INPUT, Input(SCAN)),
-            report=True,
-            headline=eval_detections.HEADLINE_KEYS,
+            "plan-views",
+            "a pan schedule along a robot path → plan_views/views_POLICY.parquet",
+            stages.run_plan_views,
+            _static(places_config.CONFIG, places_config.PRESETS),  # its key `policy` picks the policy
+            plan_views_stage.INPUTS,
+            plan_views_stage.OUTPUTS,
+            "plan_views",
+            options={
+                "path": Param("", "robot path table ('': the working scan's frames.parquet poses)"),
+                "places": Param("", "JSON file of place polygons ('': the floor plan's rooms)"),
+            },
+            paths=("path", "places"),
         ),
         StageDef(
-            "eval-objects",
-            "OUT/objects against gt/ → OUT/eval/objects/",
-            stages.run_eval_objects,
-            _static(eval_objects.CONFIG),
-            inputs=(Input(objects_stage.STAGE), Input(SCAN)),
-            report=True,
-            headline=eval_objects.HEADLINE_KEYS,
+            "build-map",
+            "localization map of the scan (walls of the floor plan as planes) → localize_map/",
+            stages.run_build_map,
+            _static(localize_config.BUILD_CONFIG, localize_config.BUILD_PRESETS),
+            build_map_stage.INPUTS,
+            build_map_stage.OUTPUTS,
+            build_map_stage.STAGE,
         ),
+        StageDef(
+            "localize",
+            "query images (the working scan's or `queries`') localized against the map → localize/",
+            stages.run_localize,
+            _static(localize_config.QUERY_CONFIG, localize_config.QUERY_PRESETS),
+            query_stage.INPUTS,
+            query_stage.OUTPUTS,
+            query_stage.STAGE,
+            options={"queries": Param("", "the scan of the query images ('': the working scan)")},
+            paths=("queries",),
+        ),
+        _evaluation("floorplan", eval_floorplan, eval_floorplan.CONFIG, eval_floorplan.HEADLINE_KEYS),
+        _evaluation("detections", eval_detections, eval_detections.CONFIG, eval_detections.HEADLINE_KEYS),
+        _evaluation("objects", eval_objects, eval_objects.CONFIG, eval_objects.HEADLINE_KEYS),
+        _evaluation(
+            "places", places_eval, places_eval.CONFIG,
+            tuple(f"{p}.{k}" for p in _PLACES_POLICIES for k in PLACES_HEADLINE), stages.run_eval_places,
+            "pan policies simulated along the scan's trajectory (synthetic: gt/layout.json)",
+        ),
+        _evaluation("localize", eval_localize, {}, eval_localize.HEADLINE_KEYS),
     )
-}
+}  # fmt: skip
+
+
+def input_text(inp: Input) -> str:
+    """How --list and docs/batch.md write an input: `kind`, `kind?` when optional, `(else FALLBACK)`."""
+    fallback = f" (else {inp.fallback})" if inp.fallback else ""
+    return f"{inp.kind}{'?' if inp.optional else ''}{fallback}"
+
+
+def catalogue() -> list[dict[str, Any]]:
+    """Every stage a pipeline can name, as `semmap run --list --json` prints it: its summary, the kinds it
+    reads (optional ones marked, with their fallback) and writes, its folder and own keys."""
+    return [
+        {
+            "stage": s.name,
+            "summary": s.summary,
+            "inputs": [
+                {"kind": i.kind, "optional": i.optional, "fallback": i.fallback, "text": input_text(i)}
+                for i in s.inputs
+            ],
+            "outputs": list(s.outputs),
+            "folder": s.folder,
+            "options": list(s.options),
+            "report": s.report,
+        }
+        for s in STAGES.values()
+    ]

@@ -19,13 +19,13 @@ from typing import Any
 
 import pandas as pd
 
+from eval.report import EVAL_DIR
 from pipelines.io.atomic import atomic_directory
 from pipelines.runner.metrics import direction
 from pipelines.runner.plots import metric_figure, run_labels, time_figure
 from pipelines.runner.registry import STAGES
 from pipelines.runner.regression import Comparison, compare, runs_in_order
 from pipelines.runner.run import RUN_STAGE
-from pipelines.runner.stages import EVAL_DIR
 
 REPORT_MD, REPORT_HTML = "report.md", "report.html"
 _TOP_CHANGES = 15

@@ -12,12 +12,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eval.report import EVAL_DIR
 from pipelines.errors import SemmapError
 from pipelines.io.stage import Progress, SilentProgress
 from pipelines.runner.context import RunContext
 from pipelines.runner.metrics import read_report_metrics
 from pipelines.runner.pipeline_file import Pipeline
-from pipelines.runner.stages import EVAL_DIR
 
 # Hidden work folders of atomic writes (pipelines/io/atomic.py, the detect stage's staging and swap).
 _STALE = re.compile(r"^\..+\.(tmp|old)-(\d+-)?[0-9a-f]{8}$")
@@ -28,7 +28,10 @@ Notify = Callable[[str, str, str], None]  # (scan, stage, state: running | done 
 
 @dataclass
 class StageRun:
+    """One entry's run: `stage` is the entry's name, `definition` the registry stage it runs."""
+
     stage: str
+    definition: str
     skipped: bool
     time_s: float | None
     out_dir: str
@@ -66,14 +69,13 @@ class ScanRun:
         return out
 
 
-def remove_stale(ctx: RunContext) -> list[Path]:
-    """Remove the hidden work folders a killed run left in OUT, OUT/eval and (when the pipeline writes
-    into it) the working scan; a run owns its OUT, so any there now are leftovers."""
-    roots = [ctx.out, ctx.out / EVAL_DIR]
-    if "detect" in ctx.stages:
-        roots.append(ctx.scan_root)
+def remove_stale(contexts: list[RunContext]) -> list[Path]:
+    """Remove the hidden work folders a killed run left in OUT, OUT/eval, the entries' own roots and the
+    working scans a stage writes into; a run owns its OUT, so any there now are leftovers."""
+    roots = {c.out for c in contexts} | {c.out / EVAL_DIR for c in contexts} | {c.root for c in contexts}
+    roots |= {c.scan_root for c in contexts if c.folder is None}
     removed = []
-    for root in roots:
+    for root in sorted(roots):
         if root.is_dir():
             for p in root.iterdir():
                 if _STALE.match(p.name) and p.is_dir() and not p.is_symlink():
@@ -95,13 +97,14 @@ def run_scan(
 ) -> ScanRun:
     """Run the pipeline's stages on SOURCE into OUT; `scan` names it in the result and the history."""
     t0 = time.perf_counter()
-    ctx = RunContext(
-        Path(source), Path(out), pipeline.names, progress or SilentProgress(), force, strict, pipeline.folders
-    )
+    progress = progress or SilentProgress()
+    contexts = [
+        pipeline.context(s, Path(source), Path(out), progress, force, strict) for s in pipeline.stages
+    ]
     result = ScanRun(scan, str(source), str(out))
     notify = notify or (lambda *_: None)
-    remove_stale(ctx)
-    for stage in pipeline.stages:
+    remove_stale(contexts)
+    for stage, ctx in zip(pipeline.stages, contexts, strict=True):
         notify(scan, stage.name, "running")
         try:
             res = stage.definition.run(ctx, stage.options, stage.config)
@@ -113,7 +116,9 @@ def run_scan(
             _fail(result, stage.name, f"internal error: {type(exc).__name__}: {exc}", 1)
             break
         took = res.timings_s.get("total")
-        result.stages.append(StageRun(stage.name, res.skipped, took, str(res.out_dir), dict(res.counts)))
+        result.stages.append(
+            StageRun(stage.name, stage.definition.name, res.skipped, took, str(res.out_dir), dict(res.counts))
+        )
         result.metrics += [(stage.name, k, v, stage.fingerprint) for k, v in metrics.items()]
         if took is not None:
             result.metrics.append((stage.name, "time_s", float(took), stage.fingerprint))

@@ -1,55 +1,84 @@
 """Stage adapters: each calls one stage's (or evaluation's) Python API the way its command does, with the
-configuration the pipeline file resolved, and returns its StageResult.
+configuration the pipeline file resolved and the inputs the runner resolved, and returns its StageResult.
 
-An adapter is `(ctx, options, config) -> StageResult`; `options` are the stage's own keys of the
-pipeline file (a model path, a format, a backend), `config` its resolved configuration keys. Every
-adapter writes through StageOutput, so an up-to-date stage is skipped and nothing half-written stays.
+An adapter is `(ctx, options, config) -> StageResult`; `options` are the entry's own keys of the
+pipeline file (a model path, a format, a backend), `config` its resolved configuration keys, `ctx` its
+inputs and folders (context.py). Every adapter writes through StageOutput, so an up-to-date stage is
+skipped and nothing half-written stays.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
-from eval import detections as eval_detections
-from eval import floorplan as eval_floorplan
-from eval import objects as eval_objects
-from eval.report import EVAL_DIR, write
+from eval.report import Report, write
 from pipelines.detections import detect_stage, refine_stage
 from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import IMPORTERS
 from pipelines.io.importers.common import ImportOptions, import_scan
-from pipelines.io.inputs import DETECTIONS
+from pipelines.io.inputs import DETECTIONS, SCAN
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
+from pipelines.localize import build as build_map_stage
+from pipelines.localize import query as query_stage
+from pipelines.localize.mapdata import STAGE as LOCALIZE_MAP
 from pipelines.objects import stage as objects_stage
+from pipelines.places import stage as places_stage
+from pipelines.places import views as plan_views_stage
+from pipelines.places.mapio import FLOORPLAN, OBJECTS
+from pipelines.poses import stage as poses_stage
 from pipelines.runner.context import RunContext
+from pipelines.runner.places_eval import evaluate_places
 
 Options = dict[str, Any]
 Config = dict[str, Any]
 
 
+@contextmanager
+def _scan_output(ctx: RunContext, name: str, record: Config, inputs: list[Path]) -> Iterator[StageOutput]:
+    """The StageOutput of a stage that writes a whole scan into ctx.folder (import → scan/, refine-poses
+    → poses/): its manifest goes to root/NAME/, so the scan folder stays a plain scan; redone when the
+    scan is gone."""
+    force = ctx.force or ctx.folder is None or not ctx.folder.is_dir()
+    with StageOutput(ctx.root, name, record, inputs=inputs, force=force) as st:
+        yield st
+
+
 def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """SOURCE (a dataset folder of `options["format"]`) → OUT/scan/; OUT/import/ holds the manifest."""
+    """SOURCE (a dataset folder of `options["format"]`) → scan/; import/ holds the manifest."""
     sigma = tuple(options["pose_sigma"]) or None
-    record = {**options, **config}
-    force = ctx.force or not ctx.scan_root.is_dir()
-    with StageOutput(ctx.out, "import", record, inputs=[ctx.source], force=force) as st:
-        if st.up_to_date:
-            return st.result
-        source = IMPORTERS[options["format"]].open_source(ctx.source, config)
-        opts = ImportOptions(
-            options["stride"], options["max_frames"] or None, options["link"], sigma, ctx.strict, True
-        )
-        st.counts.update(import_scan(source, ctx.scan_root, opts, ctx.progress))
+    with _scan_output(ctx, "import", {**options, **config}, [ctx.source]) as st:
+        if not st.up_to_date:
+            source = IMPORTERS[options["format"]].open_source(ctx.source, config)
+            opts = ImportOptions(
+                options["stride"], options["max_frames"] or None, options["link"], sigma, ctx.strict, True
+            )
+            st.counts.update(import_scan(source, ctx.folder, opts, ctx.progress))
+    return st.result
+
+
+def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The working scan with refined poses → poses/ (as `semmap refine-poses`); refine-poses/ holds the
+    manifest."""
+    with _scan_output(ctx, "refine-poses", config, [ctx.scan_root]) as st:
+        if not st.up_to_date:
+            counts = poses_stage.run(
+                Scan.open(ctx.scan_root), ctx.folder, config, ctx.progress, strict=ctx.strict, force=True
+            )
+            timings = counts.pop("timings_s")
+            timings.pop("total")  # StageOutput times the whole stage
+            st.counts.update(counts)
+            st.timings_s.update(timings)
     return st.result
 
 
 def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The ONNX detector into the working scan (as `semmap detect`); OUT/detect/ holds the manifest, whose
+    """The ONNX detector into the working scan (as `semmap detect`); detect/ holds the manifest, whose
     input fingerprint covers the frames, images and model but not the detections it replaces."""
     root = ctx.scan_root
     model = Path(options["model"])
@@ -57,7 +86,7 @@ def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult
     inputs = [
         p for p in (root / FRAMES_PARQUET, root / "rgb", root / "depth", model, labels) if p and p.exists()
     ]
-    with StageOutput(ctx.out, "detect", {**options, **config}, inputs=inputs, force=ctx.force) as st:
+    with StageOutput(ctx.root, "detect", {**options, **config}, inputs=inputs, force=ctx.force) as st:
         if st.up_to_date:
             return st.result
         result = detect_stage.run(
@@ -70,47 +99,105 @@ def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult
 
 def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult:
     scan = Scan.open(ctx.scan_root)
-    return refine_stage.run(scan, ctx.out, config, ctx.progress, strict=ctx.strict, force=ctx.force)
+    return refine_stage.run(scan, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The floor plan, its wall masks from OUT/detections when the pipeline refines them."""
+    """The floor plan, its wall masks from the refined detections when the pipeline refines them."""
     scan = Scan.open(ctx.scan_root)
     return floorplan_stage.run(
-        scan, ctx.out, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
+        scan, ctx.root, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
         force=ctx.force,
     )  # fmt: skip
 
 
 def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The object map of OUT/detections when the pipeline refines them, else of the scan's own."""
+    """The object map of the refined detections when the pipeline refines them, else of the scan's own."""
     scan = Scan.open(ctx.scan_root)
     return objects_stage.run(
-        scan, ctx.out, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
+        scan, ctx.root, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
         force=ctx.force,
     )  # fmt: skip
 
 
-def _evaluation(ctx: RunContext, task: ModuleType, config: Config, pred: Path) -> StageResult:
-    """`task.evaluate` of `pred` against the working scan, written into OUT/eval/TASK/ as a stage folder:
-    redone only when the prediction, the scan or the keys changed."""
-    inputs = list(dict.fromkeys([pred, ctx.scan_root]))
-    with StageOutput(ctx.out, f"{EVAL_DIR}/{task.TASK}", config, inputs=inputs, force=ctx.force) as st:
+def _map_dir(ctx: RunContext, kind: str) -> Path:
+    """The OUT that holds the folder of `kind` (places, plan-views and build-map read MAP/objects,
+    MAP/floorplan, MAP/places of one MAP: that of the entry they read `kind` from)."""
+    found = ctx.upstream(kind)
+    return ctx.root if found is None else found.parent
+
+
+def _option_path(value: str) -> Path | None:
+    return Path(value) if value else None
+
+
+def run_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The places of the objects' MAP (its floor plan's rooms, or `places`) categorized → places/."""
+    places_file = _option_path(options["places"])
+    return places_stage.run(
+        _map_dir(ctx, OBJECTS), ctx.root, config, places_file=places_file, force=ctx.force
+    )
+
+
+def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """A pan schedule along `path` (default: the working scan's poses) → plan_views/views_POLICY.parquet."""
+    path_file = _option_path(options["path"]) or ctx.scan_root / FRAMES_PARQUET
+    places_file = _option_path(options["places"])
+    map_dir = _map_dir(ctx, FLOORPLAN)
+    inputs = [path_file, map_dir / FLOORPLAN] + [
+        p for p in (places_file, ctx.upstream(places_stage.STAGE)) if p
+    ]
+    with StageOutput(ctx.root, "plan_views", config, inputs=inputs, force=ctx.force) as st:
         if not st.up_to_date:
-            write(task.evaluate(pred, ctx.scan_root, config), st.dir)
+            out_file = st.dir / f"views_{config['policy']}.parquet"
+            summary = plan_views_stage.plan_views(
+                map_dir, path_file, out_file, config, places_file=places_file
+            )
+            st.timings_s["plan"] = summary.pop("time_s")
+            st.counts.update({k: v for k, v in summary.items() if k != "out"})
     return st.result
 
 
-def run_eval_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """eval.floorplan of OUT/floorplan against the scan's gt/floorplan.json."""
-    return _evaluation(ctx, eval_floorplan, config, ctx.out / floorplan_stage.STAGE)
+def run_build_map(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The localization map of the working scan (with the walls of the floor plan) → localize_map/."""
+    scan = Scan.open(ctx.scan_root)
+    return build_map_stage.run(
+        scan, _map_dir(ctx, FLOORPLAN), config, ctx.progress, strict=ctx.strict, force=ctx.force
+    )
 
 
-def run_eval_detections(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """eval.detections of OUT/detections (when the pipeline refines) or of the scan's own detections."""
-    return _evaluation(ctx, eval_detections, config, ctx.upstream(DETECTIONS) or ctx.scan_root)
+def run_localize(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The query images (`queries`, else the working scan) localized against the map → localize/."""
+    queries = Scan.open(_option_path(options["queries"]) or ctx.scan_root)
+    return query_stage.run(
+        ctx.inputs[LOCALIZE_MAP], queries, ctx.root, config, ctx.progress, strict=ctx.strict,
+        force=ctx.force,
+    )  # fmt: skip
 
 
-def run_eval_objects(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """eval.objects of OUT/objects against the scan's gt/."""
-    return _evaluation(ctx, eval_objects, config, ctx.out / objects_stage.STAGE)
+def _evaluation(
+    ctx: RunContext, options: Options, config: Config, pred: Path | None, report: Callable[[Path], Report]
+) -> StageResult:
+    """`report(gt)` written into the entry's eval folder as a stage folder: redone only when the
+    prediction, the truth or the keys changed. GT: `options["gt"]`, else the working scan."""
+    gt = _option_path(options["gt"]) or ctx.scan_root
+    inputs = list(dict.fromkeys([p for p in (pred, gt) if p is not None]))
+    folder = str(ctx.folder.relative_to(ctx.out))
+    with StageOutput(ctx.out, folder, config, inputs=inputs, force=ctx.force) as st:
+        if not st.up_to_date:
+            write(report(gt), st.dir)
+    return st.result
+
+
+def run_evaluation(
+    evaluate: Callable[[Path, Path, Config], Report], ctx: RunContext, options: Options, config: Config
+) -> StageResult:
+    """`evaluate` of the entry's first input (the scan itself when it falls back to the scan's own
+    detections) against the truth."""
+    pred = next((p for k, p in ctx.inputs.items() if k != SCAN), ctx.scan_root)
+    return _evaluation(ctx, options, config, pred, lambda gt: evaluate(pred, gt, config))
+
+
+def run_eval_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """eval.places of the pan policies simulated along the truth scan's trajectory."""
+    return _evaluation(ctx, options, config, None, lambda gt: evaluate_places(gt, config))

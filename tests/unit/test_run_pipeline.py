@@ -9,8 +9,9 @@ import pytest
 
 from pipelines.errors import ConfigError
 from pipelines.floorplan.config import CONFIG as FLOORPLAN_CONFIG
-from pipelines.io.inputs import in_scan
-from pipelines.runner.order import dependency_order, predecessors
+from pipelines.io.inputs import SCAN, in_scan
+from pipelines.io.stage import SilentProgress
+from pipelines.runner.order import Entry, dependency_order, predecessors
 from pipelines.runner.pipeline_file import load_pipeline
 from pipelines.runner.registry import STAGES
 
@@ -21,18 +22,33 @@ def write(tmp_path: Path, text: str) -> Path:
     return path
 
 
-def test_registry_inputs_have_producers_and_form_no_cycle() -> None:
+def test_registry_inputs_have_producers_and_form_no_cycle(tmp_path: Path) -> None:
     written = {kind for stage in STAGES.values() for kind in stage.outputs}
     for stage in STAGES.values():
         for inp in stage.inputs:  # every kind read is written by a stage or lives in the scan
             assert in_scan(inp.kind) or inp.kind in written, (stage.name, inp.kind)
             assert inp.fallback is None or in_scan(inp.fallback) or inp.fallback in written
         assert set(stage.required) <= set(stage.options) and set(stage.paths) <= set(stage.options)
-        assert (stage.folder is None) == all(in_scan(k) for k in stage.outputs), stage.name
-    names = list(reversed(STAGES))
-    order = dependency_order(names, STAGES, Path("x"))
-    for i, name in enumerate(order):
-        assert predecessors(STAGES[name], names, STAGES) <= set(order[:i]), name
+        # a stage writing only into the working scan has no folder; one writing a kind of its own does
+        assert (stage.folder is None) == (bool(stage.outputs) and all(in_scan(k) for k in stage.outputs)
+                                          and SCAN not in stage.outputs), stage.name  # fmt: skip
+    names = [n for n in reversed(STAGES) if n != "import"]  # import needs a dataset option
+    entries = [Entry(n, STAGES[n]) for n in names]
+    order = dependency_order(entries, Path("x"))
+    for i, entry in enumerate(order):
+        assert predecessors(entry, entries) <= {e.name for e in order[:i]}, entry.name
+
+
+def test_every_stage_and_evaluation_module_is_registered() -> None:
+    assert set(STAGES) == {
+        "import", "detect", "refine-detections", "refine-poses", "floorplan", "objects", "places",
+        "plan-views", "build-map", "localize", "eval-floorplan", "eval-detections", "eval-objects",
+        "eval-places", "eval-localize",
+    }  # fmt: skip
+
+
+def _entries(names: list[str]) -> list[Entry]:
+    return [Entry(n, STAGES[n]) for n in names]
 
 
 @pytest.mark.parametrize(
@@ -49,22 +65,87 @@ def test_registry_inputs_have_producers_and_form_no_cycle() -> None:
         ),
         (["eval-detections", "refine-detections"], {"eval-detections": {"refine-detections"}}),
         (["objects", "import"], {"objects": {"import"}}),
+        (
+            ["objects", "refine-poses", "import", "detect"],
+            {"refine-poses": {"import"}, "detect": {"import", "refine-poses"},
+             "objects": {"import", "refine-poses", "detect"}},
+        ),
+        (
+            ["localize", "build-map", "floorplan", "eval-localize", "places", "objects", "plan-views"],
+            {"build-map": {"floorplan"}, "localize": {"build-map"}, "eval-localize": {"localize"},
+             "places": {"objects", "floorplan"}, "plan-views": {"floorplan", "places"}},
+        ),
     ],
 )  # fmt: skip
 def test_what_a_stage_reads_comes_from_the_pipeline_stages_writing_it(
     stages: list[str], edges: dict[str, set[str]]
 ) -> None:
-    for name, before in edges.items():
-        assert predecessors(STAGES[name], stages, STAGES) == before, name
+    entries = _entries(stages)
+    for entry in entries:
+        if entry.name in edges:
+            assert predecessors(entry, entries) == edges[entry.name], entry.name
 
 
 def test_refined_detections_reach_objects_and_floorplan_only_when_refine_is_in_the_pipeline(
     tmp_path: Path,
 ) -> None:
-    refined = load_pipeline(write(tmp_path, 'stages = ["objects", "refine-detections"]'))
-    assert refined.folders == {"detections": "detections", "objects": "objects"}
-    raw = load_pipeline(write(tmp_path, 'stages = ["objects", "floorplan"]'))
-    assert "detections" not in raw.folders
+    refined = {
+        s.name: s for s in load_pipeline(write(tmp_path, 'stages = ["objects", "refine-detections"]')).stages
+    }
+    assert refined["objects"].sources == {"detections": "refine-detections", "scan": None}
+    raw = {s.name: s for s in load_pipeline(write(tmp_path, 'stages = ["objects", "floorplan"]')).stages}
+    assert raw["objects"].sources == {"floorplan": "floorplan", "scan": None}
+
+
+def test_the_working_scan_is_the_latest_scan_output(tmp_path: Path) -> None:
+    text = 'stages = ["floorplan", "refine-poses", "import"]\n[import]\nformat = "tum"\n'
+    stages = {s.name: s for s in load_pipeline(write(tmp_path, text)).stages}
+    assert list(stages) == ["import", "refine-poses", "floorplan"]
+    assert stages["refine-poses"].sources["scan"] == "import"
+    assert stages["floorplan"].sources["scan"] == "refine-poses"
+    ctx = load_pipeline(write(tmp_path, text)).context(
+        stages["floorplan"], Path("/src"), Path("/out"), SilentProgress(), False, False
+    )
+    assert ctx.scan_root == Path("/out/poses") and ctx.root == Path("/out")
+
+
+def test_a_stage_runs_twice_under_entries_of_its_own(tmp_path: Path) -> None:
+    text = (
+        'stages = ["objects", "objects-voxels", "eval-objects", "eval-objects-voxels", "places"]\n'
+        '[objects-voxels]\nstage = "objects"\nbackend = "voxels"\n'
+        '[eval-objects-voxels]\nstage = "eval-objects"\nobjects = "objects-voxels"\n'
+    )
+    pipeline = load_pipeline(write(tmp_path, text))
+    stages = {s.name: s for s in pipeline.stages}
+    assert stages["objects-voxels"].config["backend"] == "voxels"
+    assert stages["objects"].config["backend"] == "boxes"
+    assert (stages["objects-voxels"].root, stages["objects-voxels"].folder) == (
+        "objects-voxels",
+        "objects-voxels/objects",
+    )
+    assert stages["eval-objects-voxels"].folder == "eval/objects-voxels"
+    assert stages["eval-objects-voxels"].sources["objects"] == "objects-voxels"
+    assert stages["eval-objects"].sources["objects"] in ("objects", "objects-voxels")
+    ctx = pipeline.context(
+        stages["eval-objects-voxels"], Path("/s"), Path("/o"), SilentProgress(), False, False
+    )
+    assert ctx.upstream("objects") == Path("/o/objects-voxels/objects")
+    assert stages["places"].sources["objects"] == "objects-voxels"  # the latest, unless it names one
+
+
+@pytest.mark.parametrize(
+    ("text", "problem"),
+    [
+        ('stages = ["x"]\n[x]\nstage = "nope"\n', "unknown stage 'nope'"),
+        ('stages = ["floorplan"]\n[floorplan]\nstage = "objects"\n', "needs a name of its own"),
+        ('stages = ["poses"]\n[poses]\nstage = "refine-poses"\n', "needs a name of its own"),
+        ('stages = ["eval-objects"]\n[eval-objects]\nobjects = "objects"\n', "must name another entry"),
+        ('stages = ["refine-poses", "p2"]\n[p2]\nstage = "refine-poses"\n', "depend on each other"),
+    ],
+)
+def test_wrong_entries_are_one_error(tmp_path: Path, text: str, problem: str) -> None:
+    with pytest.raises(ConfigError, match=problem):
+        load_pipeline(write(tmp_path, text))
 
 
 def test_stages_run_in_dependency_order_whatever_the_file_order(tmp_path: Path) -> None:

@@ -23,6 +23,7 @@ from pipelines.core.se3 import make_T, project_to_so3, rotation_deviation, trans
 from pipelines.errors import BadInputError, BrokenFrameError
 from pipelines.io.detections import Detections, write_detections
 from pipelines.io.images import read_depth, read_depth_raw, read_rgb
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.parallel import bounded_map, default_workers
 from pipelines.io.scan_format import DETECTIONS_PARQUET, ScanMeta
 from pipelines.io.scan_writer import ScanWriter
@@ -32,6 +33,8 @@ from pipelines.io.stage import Progress, SilentProgress
 # the rotation is projected onto SO(3) (7-Scenes' deviate by about 1e-4).
 SO3_TOLERANCE = 1e-2
 # Frames whose depth is used to find the floor plane when a dataset has no gravity vector.
+INPUTS: tuple[Input, ...] = ()  # the source is a dataset folder, not an artifact
+OUTPUTS = (SCAN,)  # a scan folder: in a pipeline, the working scan of the stages after it
 _GRAVITY_FRAMES = 12
 _GRAVITY_PIXEL_STRIDE = 4
 
