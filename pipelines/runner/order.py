@@ -1,7 +1,8 @@
 """The order a pipeline's entries run in and what each reads, derived from what their stages declare they
 read and write (registry.py): an entry runs after every other entry writing a kind it reads (its
 fallback kind when none writes the kind itself), or after the one entry its section names for that kind
-(`objects = "objects-voxels"`); ties in registry order, then in the order `stages` lists them.
+(`objects = "objects-voxels"`; a further entry of a stage is read only where it is picked or the only
+producer); ties in registry order, then in the order `stages` lists them.
 
 Kinds of the scan (`scan`, `scan.detections`) need no producer: the scan given may hold them. Any other
 kind an entry requires must have a producer in the pipeline.
@@ -35,13 +36,17 @@ def producers(kind: str, entries: Sequence[Entry]) -> list[str]:
 
 def source_entries(entry: Entry, inp: Input, entries: Sequence[Entry]) -> list[str]:
     """The entries `entry` may read `inp` from: the one it picks, else the producers of its kind, else of
-    its fallback kind."""
+    its fallback kind. A further entry of a stage (`objects-voxels`) is read only where a section picks
+    it, or where it is the only producer."""
     if inp.kind in entry.picks:
         return [entry.picks[inp.kind]]
     for kind in (inp.kind, inp.fallback):
-        found = [] if kind is None else [n for n in producers(kind, entries) if n != entry.name]
+        found = (
+            [] if kind is None else [e for e in entries if kind in e.stage.outputs and e.name != entry.name]
+        )
+        first = [e for e in found if e.name == e.stage.name]
         if found:
-            return found
+            return [e.name for e in first or found]
     return []
 
 

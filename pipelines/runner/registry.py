@@ -125,6 +125,8 @@ def _evaluation(
     )
 
 
+# places and plan-views: (`places_file`, as `places` is the kind of the places stage's output)
+PLACES_FILE = Param("", "JSON file of place polygons ('': the floor plan's rooms; --places)")
 _PLACES_POLICIES = places_config.SIM_CONFIG["policies"].default
 
 STAGES: dict[str, StageDef] = {
@@ -209,8 +211,8 @@ STAGES: dict[str, StageDef] = {
             places_stage.INPUTS,
             places_stage.OUTPUTS,
             places_stage.STAGE,
-            options={"places": Param("", "JSON file of place polygons ('': the floor plan's rooms)")},
-            paths=("places",),
+            options={"places_file": PLACES_FILE},
+            paths=("places_file",),
         ),
         StageDef(
             "plan-views",
@@ -222,9 +224,9 @@ STAGES: dict[str, StageDef] = {
             "plan_views",
             options={
                 "path": Param("", "robot path table ('': the working scan's frames.parquet poses)"),
-                "places": Param("", "JSON file of place polygons ('': the floor plan's rooms)"),
+                "places_file": PLACES_FILE,
             },
-            paths=("path", "places"),
+            paths=("path", "places_file"),
         ),
         StageDef(
             "build-map",

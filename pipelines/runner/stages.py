@@ -133,7 +133,7 @@ def _option_path(value: str) -> Path | None:
 
 def run_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The places of the objects' MAP (its floor plan's rooms, or `places`) categorized → places/."""
-    places_file = _option_path(options["places"])
+    places_file = _option_path(options["places_file"])
     return places_stage.run(
         _map_dir(ctx, OBJECTS), ctx.root, config, places_file=places_file, force=ctx.force
     )
@@ -142,7 +142,7 @@ def run_places(ctx: RunContext, options: Options, config: Config) -> StageResult
 def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """A pan schedule along `path` (default: the working scan's poses) → plan_views/views_POLICY.parquet."""
     path_file = _option_path(options["path"]) or ctx.scan_root / FRAMES_PARQUET
-    places_file = _option_path(options["places"])
+    places_file = _option_path(options["places_file"])
     map_dir = _map_dir(ctx, FLOORPLAN)
     inputs = [path_file, map_dir / FLOORPLAN] + [
         p for p in (places_file, ctx.upstream(places_stage.STAGE)) if p

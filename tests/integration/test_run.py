@@ -4,6 +4,7 @@ evaluation commands', reruns skipped, a configuration change redoing exactly the
 from __future__ import annotations
 
 import json
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,8 @@ from click.testing import CliRunner
 
 from semmap_cli.main import cli
 from tests.integration.runner_scans import synth_scan
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "example_data"
 
 PIPELINE = """name = "all"
 stages = ["eval-objects", "eval-detections", "eval-floorplan", "objects", "floorplan", "refine-detections"]
@@ -93,3 +96,48 @@ def test_a_failing_stage_stops_the_run_with_its_one_line_error(scan: Path, tmp_p
     assert (tmp_path / "out" / "floorplan" / "manifest.json").is_file()
     assert not (tmp_path / "out" / "eval" / "floorplan").exists()
     assert [p.name for p in (tmp_path / "out").iterdir() if p.name.startswith(".")] == []
+
+
+def _run_full(pipeline: Path, scan: Path, out: Path) -> dict:
+    """`semmap run` of a pipeline with every stage; asserts every entry ran and the object maps read the
+    refined detections."""
+    result = run_json(pipeline, scan, out)
+    assert result["error"] is None
+    ran = [s["stage"] for s in result["stages"] if not s["skipped"]]
+    entries = tomllib.loads(pipeline.read_text())["stages"]
+    assert sorted(ran) == sorted(entries)
+    for folder, backend in (("objects", "boxes"), ("objects-voxels/objects", "voxels")):
+        manifest = json.loads((out / folder / "manifest.json").read_text())
+        assert manifest["config"]["backend"] == backend
+        assert manifest["artifacts"]["detections"] == str(out / "detections" / "detections.parquet")
+        assert manifest["artifacts"]["scan"] == str(out / "poses")  # the refined poses' working scan
+    return result
+
+
+def test_a_pipeline_with_every_stage_runs_on_home3(tmp_path: Path) -> None:
+    """example_data/pipeline_full.toml on example_data/home3 (about 40 s on 2 cores)."""
+    out = tmp_path / "out"
+    result = _run_full(EXAMPLES / "pipeline_full.toml", EXAMPLES / "home3", out)
+    metrics = {(m[0], m[1]) for m in result["metrics"]}
+    for entry in ("eval-floorplan", "eval-detections", "eval-objects", "eval-objects-voxels"):
+        assert any(stage == entry for stage, _ in metrics), entry
+    assert ("eval-places", "mdp.final_accuracy") in metrics
+    assert ("eval-localize", "recall_10cm_10deg") in metrics
+    # the voxels entry is judged on its own map, the boxes entry on the boxes map
+    judged = json.loads((out / "eval" / "objects-voxels" / "manifest.json").read_text())["inputs"]
+    assert str(out / "objects-voxels" / "objects") in judged
+
+
+@pytest.mark.real_data
+def test_a_pipeline_with_every_stage_runs_on_the_kitchen(
+    shared_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """example_data/pipeline_kitchen_full.toml on 7-Scenes, every 50th frame (under a minute)."""
+    monkeypatch.setenv("SEMMAP_DATA_DIR", str(shared_data))
+    text = (EXAMPLES / "pipeline_kitchen_full.toml").read_text()
+    text = text.replace("stride = 10", "stride = 50").replace("frame_stride = 20", "frame_stride = 100")
+    text = text.replace("frame_offset = 10", "frame_offset = 50")
+    pipeline = tmp_path / "pipeline_kitchen_full.toml"
+    pipeline.write_text(text.replace('"kitchen_places.json"', f'"{EXAMPLES / "kitchen_places.json"}"'))
+    result = _run_full(pipeline, shared_data / "7scenes_redkitchen_1000", tmp_path / "out")
+    assert {m[1] for m in result["metrics"] if m[0] == "eval-localize"} >= {"recall_5cm_5deg", "queries"}

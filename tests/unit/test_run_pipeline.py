@@ -125,12 +125,12 @@ def test_a_stage_runs_twice_under_entries_of_its_own(tmp_path: Path) -> None:
     )
     assert stages["eval-objects-voxels"].folder == "eval/objects-voxels"
     assert stages["eval-objects-voxels"].sources["objects"] == "objects-voxels"
-    assert stages["eval-objects"].sources["objects"] in ("objects", "objects-voxels")
+    assert stages["eval-objects"].sources["objects"] == "objects"  # a further entry only where picked
     ctx = pipeline.context(
         stages["eval-objects-voxels"], Path("/s"), Path("/o"), SilentProgress(), False, False
     )
     assert ctx.upstream("objects") == Path("/o/objects-voxels/objects")
-    assert stages["places"].sources["objects"] == "objects-voxels"  # the latest, unless it names one
+    assert stages["places"].sources["objects"] == "objects"
 
 
 @pytest.mark.parametrize(
