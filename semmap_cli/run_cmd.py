@@ -72,7 +72,8 @@ def run(
             click.echo("\n".join(stage_lines()))
         return
     if pipeline is None or scan is None or out is None:
-        raise click.UsageError("PIPELINE, SCAN and OUT are required (or --list)")
+        ui.error("PIPELINE, SCAN and OUT are required (or --list)")
+        sys.exit(2)
 
     plan = load_pipeline(pipeline)
     result = run_scan(plan, scan.name, scan, out, force=force, strict=strict, progress=ui.progress())

@@ -141,3 +141,19 @@ def test_a_pipeline_with_every_stage_runs_on_the_kitchen(
     pipeline.write_text(text.replace('"kitchen_places.json"', f'"{EXAMPLES / "kitchen_places.json"}"'))
     result = _run_full(pipeline, shared_data / "7scenes_redkitchen_1000", tmp_path / "out")
     assert {m[1] for m in result["metrics"] if m[0] == "eval-localize"} >= {"recall_5cm_5deg", "queries"}
+
+
+def test_run_list_prints_every_stage_with_its_inputs_and_outputs() -> None:
+    code, text = invoke("run", "--list", "--json")
+    assert code == 0, text
+    listed = {s["stage"]: s for s in json.loads(text)}
+    assert {"refine-poses", "places", "plan-views", "build-map", "localize"} <= set(listed)
+    assert {"eval-places", "eval-localize"} <= set(listed)
+    assert [i["text"] for i in listed["objects"]["inputs"]] == [
+        "scan", "detections? (else scan.detections)", "floorplan?"
+    ]  # fmt: skip
+    assert listed["refine-poses"]["outputs"] == ["scan"]
+    code, text = invoke("run", "--list")
+    assert code == 0 and "  localize: localize_map, scan → localize" in text
+    code, text = invoke("run", "pipeline.toml")
+    assert code == 2 and "PIPELINE, SCAN and OUT are required (or --list)" in text

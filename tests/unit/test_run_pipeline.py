@@ -14,6 +14,7 @@ from pipelines.io.stage import SilentProgress
 from pipelines.runner.order import Entry, dependency_order, predecessors
 from pipelines.runner.pipeline_file import load_pipeline
 from pipelines.runner.registry import STAGES
+from semmap_cli.run_cmd import stage_lines
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -233,3 +234,15 @@ def test_a_wrong_pipeline_file_is_one_error_naming_it(tmp_path: Path, text: str,
         load_pipeline(path)
     assert str(err.value).startswith(f"{path}: ")
     assert problem in str(err.value)
+
+
+def test_docs_list_every_stage_as_its_declarations_say() -> None:
+    """docs/batch.md's stage block is `semmap run --list`, and its options table names each stage's own
+    options: both follow the declarations."""
+    text = (Path(__file__).resolve().parents[2] / "docs" / "batch.md").read_text()
+    block = text.split("<!-- semmap run --list -->\n```text\n")[1].split("```\n<!-- end -->")[0]
+    assert block.splitlines() == stage_lines()
+    rows = {line.split("|")[1].strip(" `"): line for line in text.splitlines() if line.startswith("| `")}
+    for stage in STAGES.values():
+        row = rows["eval-*" if stage.report else stage.name] if stage.options else ""
+        assert all(f"`{o}`" in row for o in stage.options), stage.name
