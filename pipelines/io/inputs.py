@@ -4,9 +4,10 @@ A stage module declares `INPUTS` (a tuple of `Input`) and `OUTPUTS` (the kinds i
 orders a pipeline from these declarations alone (producer of a kind before its consumers) and hands a
 stage the folder of the producer that ran, or lets the stage fall back to the scan's own artifact.
 
-Kinds: `scan` (the working scan folder) and `scan.<name>` live in the scan (`scan.detections`: its
-detections.parquet + masks/); every other kind is a stage folder OUT/<folder> (`detections`: the
-refined detections of refine-detections, `floorplan`, `objects`).
+Kinds: `scan` (the working scan folder: SOURCE, or the latest scan a stage wrote, import's OUT/scan or
+refine-poses' OUT/poses) and `scan.<name>` live in the scan (`scan.detections`: its detections.parquet +
+masks/); every other kind is a stage folder OUT/<folder> (`detections`: the refined detections of
+refine-detections, `floorplan`, `objects`, `places`, `views`, `localize_map`, `localize`).
 """
 
 from __future__ import annotations

@@ -67,10 +67,6 @@ class Pipeline:
     name: str
     stages: tuple[PlannedStage, ...]
 
-    @property
-    def names(self) -> frozenset[str]:
-        return frozenset(s.name for s in self.stages)
-
     def context(
         self, stage: PlannedStage, source: Path, out: Path, progress: Progress, force: bool, strict: bool
     ) -> RunContext:

@@ -21,7 +21,7 @@ from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import IMPORTERS
 from pipelines.io.importers.common import ImportOptions, import_scan
 from pipelines.io.inputs import DETECTIONS, SCAN
-from pipelines.io.scan_format import FRAMES_PARQUET
+from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
 from pipelines.localize import build as build_map_stage
@@ -79,14 +79,16 @@ def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> Stage
 
 def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The ONNX detector into the working scan (as `semmap detect`); detect/ holds the manifest, whose
-    input fingerprint covers the frames, images and model but not the detections it replaces."""
+    input fingerprint covers the frames, images and model but not the detections it replaces. Redone
+    when the scan has no detections (a rerun of refine-poses rewrote the working scan)."""
     root = ctx.scan_root
     model = Path(options["model"])
     labels = Path(options["labels"]) if options["labels"] else None
     inputs = [
         p for p in (root / FRAMES_PARQUET, root / "rgb", root / "depth", model, labels) if p and p.exists()
     ]
-    with StageOutput(ctx.root, "detect", {**options, **config}, inputs=inputs, force=ctx.force) as st:
+    force = ctx.force or not (root / DETECTIONS_PARQUET).is_file()
+    with StageOutput(ctx.root, "detect", {**options, **config}, inputs=inputs, force=force) as st:
         if st.up_to_date:
             return st.result
         result = detect_stage.run(
