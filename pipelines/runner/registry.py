@@ -43,6 +43,9 @@ from pipelines.poses import config as poses_config
 from pipelines.poses import stage as poses_stage
 from pipelines.runner import places_eval, stages
 from pipelines.runner.context import RunContext
+from pipelines.runner.sigterm import restore_sigterm
+
+restore_sigterm()  # the localize stages imported pycolmap, whose glog handler took SIGTERM (`semmap run`)
 
 
 @dataclass(frozen=True)

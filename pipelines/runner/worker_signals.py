@@ -1,4 +1,4 @@
-"""SIGTERM on dask workers: no C stack trace.
+"""SIGTERM on dask workers and in `semmap run`: no C stack trace.
 
 Importing pycolmap installs glog's failure handler, which answers SIGTERM with a native stack dump and
 replaces the worker's own handling of it. A job queue or container runtime stopping a batch sends
@@ -10,10 +10,11 @@ the next run of that stage (pipelines/io/atomic.py).
 
 from __future__ import annotations
 
-import signal
 from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
+
+from pipelines.runner.sigterm import restore_sigterm
 
 
 class RestoreSigterm(WorkerPlugin):
@@ -24,5 +25,4 @@ class RestoreSigterm(WorkerPlugin):
     def setup(self, worker: Any) -> None:
         import pycolmap  # noqa: F401  glog installs its handler once, at the first import: restore after it
 
-        previous = signal.getsignal(signal.SIGTERM)  # Python's record, untouched by glog's sigaction
-        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+        restore_sigterm()
