@@ -38,6 +38,7 @@ from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST, read_manifest
 from pipelines.io.config import Param, resolve_config
 from pipelines.io.detections import NO_TRACK, THING, Detections, read_detections
+from pipelines.io.inputs import DETECTIONS_INPUT, SCAN, Input
 from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Scan
@@ -45,6 +46,7 @@ from pipelines.io.tables import gt as gt_files
 from pipelines.io.tables.scan import REFINE_DIR
 
 TASK = "detections"
+INPUTS = (DETECTIONS_INPUT, Input(SCAN))  # PRED (refined, else the scan's own), then the scan holding gt/
 OBJECT_VISIBILITY, OBJECTS = gt_files.OBJECT_VISIBILITY.name, gt_files.OBJECTS.name
 VGA_AREA = 640.0 * 480.0
 

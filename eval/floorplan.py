@@ -33,6 +33,7 @@ from pipelines.core.plane_space import azimuth_difference
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.tables import floorplan as plan_files
 from pipelines.io.tables import gt as gt_files
 
@@ -46,6 +47,7 @@ NEES_DOF = 2
 GT_FLOORPLAN = gt_files.FLOORPLAN_JSON.name
 TASK = "floorplan"
 STAGE_DIR = plan_files.STAGE_DIR  # `semmap floorplan SCAN OUT` writes OUT/floorplan/
+INPUTS = (Input(STAGE_DIR), Input(SCAN))  # PRED, then the scan holding gt/
 TABLES = (plan_files.WALLS.name, plan_files.OPENINGS.name, plan_files.ROOMS.name)
 # The matching tolerances `semmap eval floorplan --set` changes (the IoU thresholds name report keys).
 CONFIG: dict[str, Param] = {

@@ -23,12 +23,14 @@ from pipelines.core.se3 import project_to_so3
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import resolve_config
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.tables import gt as gt_files
 from pipelines.io.tables import localize as localize_files
 from pipelines.io.tables import scan as scan_files
 
 TASK = "localize"
 STAGE_DIR, POSES = localize_files.QUERY_DIR, localize_files.POSES.name
+INPUTS = (Input(STAGE_DIR), Input(SCAN))  # PRED, then the scan of the true poses
 TRAJECTORY, FRAMES = Path(gt_files.TRAJECTORY.name), Path(scan_files.FRAMES.name)
 # (translation m, rotation deg, key)
 THRESHOLDS = (

@@ -40,6 +40,7 @@ from pipelines.errors import BadInputError
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
 from pipelines.io.frames import FrameLoop, tick
+from pipelines.io.inputs import SCAN, SCAN_DETECTIONS, Input
 from pipelines.io.masks import link_or_copy, mask_name, write_mask
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Frame, Scan
@@ -47,6 +48,8 @@ from pipelines.io.stage import Progress, SilentProgress, StageResult
 from pipelines.io.tables.scan import MASKS_DIR
 
 STAGE = "detect"
+INPUTS = (Input(SCAN),)
+OUTPUTS = (SCAN_DETECTIONS,)  # into the working scan (detections.parquet + masks/)
 _MASK_WRITERS = 2
 _MAX_PENDING_WRITES = 64
 # Main-thread steps of the frame loop, then the mask PNG encoding (pool threads, overlapping the loop).

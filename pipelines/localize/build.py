@@ -17,6 +17,7 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.frames import FrameLoop
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -33,6 +34,9 @@ from pipelines.localize.mapdata import STAGE, LocalMap, write_map
 from pipelines.localize.planes import segment_planes, wall_planes
 from pipelines.localize.retrieval import train_vocabulary, vlad
 from pipelines.localize.triangulate import triangulate
+
+INPUTS = (Input(SCAN), Input(floorplan.STAGE_DIR, optional=True))  # walls as map planes
+OUTPUTS = (STAGE,)
 
 
 def select_frames(scan: Scan, stride: int, offset: int) -> list[int]:

@@ -17,6 +17,7 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.frames import FrameLoop, skipped_warnings, tick
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -29,6 +30,7 @@ from pipelines.localize.features import (
     query_keypoints,
     unit,
 )
+from pipelines.localize.mapdata import STAGE as MAP_STAGE
 from pipelines.localize.mapdata import LocalMap, load_map, map_dir
 from pipelines.localize.matchers import Candidates, Matches, Similarity, match_coplamatch, match_nn
 from pipelines.localize.planes import segment_planes
@@ -36,6 +38,8 @@ from pipelines.localize.pose import estimate_pose, select_pose, unique_count
 from pipelines.localize.retrieval import rank, vlad
 
 STAGE = QUERY_DIR
+INPUTS = (Input(MAP_STAGE), Input(SCAN))  # the map, and the queries (a scan)
+OUTPUTS = (STAGE,)
 
 
 @dataclass

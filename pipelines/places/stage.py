@@ -10,6 +10,7 @@ import numpy as np
 
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
+from pipelines.io.inputs import Input
 from pipelines.io.stage import StageResult
 from pipelines.io.tables import floorplan
 from pipelines.io.tables import objects as map_objects
@@ -31,6 +32,8 @@ from pipelines.places.mapio import (
 )
 
 STAGE = STAGE_DIR
+INPUTS = (Input(map_objects.STAGE_DIR), Input(floorplan.STAGE_DIR, optional=True))  # MAP/objects, /floorplan
+OUTPUTS = (STAGE,)
 DRIVERS = 3
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from pipelines.errors import BadInputError
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.labels import COCO_LABELS
 from pipelines.io.tables import floorplan
 from pipelines.io.tables.places import PLACES, STAGE_DIR
@@ -20,6 +21,11 @@ from pipelines.places.mapio import read_places_file, read_rooms, read_walls
 from pipelines.places.path import load_path
 from pipelines.places.schedule import run_schedule
 from pipelines.places.viewmodel import ViewModel
+
+VIEWS = "views"  # the views table of a pipeline's plan-views (OUT/plan_views/)
+# the scan (its poses: the default robot path), MAP/floorplan (rooms, walls), what MAP/places knows
+INPUTS = (Input(SCAN), Input(floorplan.STAGE_DIR), Input(STAGE_DIR, optional=True))
+OUTPUTS = (VIEWS,)
 
 
 def known_beliefs(map_dir: Path, places: Places, categories: list[str]) -> np.ndarray:

@@ -134,7 +134,7 @@ def test_tree_follows_import_rules() -> None:
 
 # pycolmap's first import replaces Python's SIGTERM handler with glog's (a native stack dump instead of
 # exit 143); modules import it through pipelines/core/pycolmap_safe.py, which puts the handler back.
-PYCOLMAP_IMPORTERS = {"pipelines/core/pycolmap_safe.py", "pipelines/runner/worker_signals.py"}
+PYCOLMAP_IMPORTERS = {"pipelines/core/pycolmap_safe.py"}
 
 
 def test_pycolmap_is_imported_only_through_pycolmap_safe() -> None:
