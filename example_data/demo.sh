@@ -20,6 +20,11 @@ echo "== semmap refine-detections $OUT/synth-tiny $OUT/tiny-refined (propagate, 
 echo "== semmap eval detections: the simulated detector's own output, then the refined detections"
 "$SEMMAP" eval detections "$OUT/synth-tiny" "$OUT/synth-tiny"
 "$SEMMAP" eval detections "$OUT/tiny-refined" "$OUT/synth-tiny"
+echo "== semmap objects --detections: the object map of the refined detections, next to the raw ones"
+"$SEMMAP" objects "$OUT/synth-tiny" "$OUT/tiny-raw" --force --quiet
+"$SEMMAP" eval objects "$OUT/tiny-raw" "$OUT/synth-tiny"
+"$SEMMAP" objects "$OUT/synth-tiny" "$OUT/tiny-refined" --detections "$OUT/tiny-refined" --force --quiet
+"$SEMMAP" eval objects "$OUT/tiny-refined" "$OUT/synth-tiny"
 
 DATA="${SEMMAP_DATA_DIR:-../shared/data}"
 MODEL="$DATA/models/yolox_nano/yolox_nano.onnx"
@@ -38,8 +43,10 @@ echo "== semmap eval floorplan $OUT $SCAN"
 "$SEMMAP" eval floorplan "$OUT" "$SCAN"
 echo "floor plan drawings: $OUT/floorplan/floorplan.svg, $OUT/floorplan/floorplan.png; report: $OUT/eval/floorplan/report.md"
 
-echo "== semmap run example_data/pipeline_home.toml $SCAN $OUT/run (every stage and evaluation from one pipeline file)"
-"$SEMMAP" run example_data/pipeline_home.toml "$SCAN" "$OUT/run" --force
+echo "== semmap run --list (every stage a pipeline file can name, with what it reads and writes)"
+"$SEMMAP" run --list
+echo "== semmap run example_data/pipeline_full.toml $SCAN $OUT/run (every stage and evaluation from one pipeline file)"
+"$SEMMAP" run example_data/pipeline_full.toml "$SCAN" "$OUT/run" --force
 echo "== semmap batch + semmap report (the nightly job on dask: history and HTML report)"
 # example_data/batch_home.toml's pipeline over the example scan, written under $OUT with a history of
 # this demo run alone (a nightly job keeps appending to one history; the demo starts a fresh one)
