@@ -105,7 +105,7 @@ def categorize(
     from pipelines.places import CONFIG, PRESETS, run
 
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
-    result = run(map_dir, out, config, places_file=places_file, force=force)
+    result = run(map_dir, out, config, ui.progress(), places_file=places_file, force=force)
     c = result.counts
     rows = [("places", f"{c.get('places')} (from {c.get('places_source')})"), ("objects", c.get("objects"))]
     rows += [(f"place {pid}", cat) for pid, cat in (c.get("categories") or {}).items()]
@@ -169,7 +169,8 @@ def plan_views_cmd(
     }
     config = resolve_config(CONFIG, config_file=config_file, overrides=overrides, values=flags)
     out_file = out_file or views(policy).path(map_dir)
-    summary = plan_views(map_dir, path_file, out_file, config, places_file=places_file)
+    result = plan_views(map_dir, path_file, out_file, config, places_file=places_file)
+    summary = {**result.counts, "time_s": result.timings_s["total"]}
     ui.table(
         f"{policy} pan schedule → {out_file}",
         [(k, summary[k]) for k in ("steps", "places", "mean_abs_pan_deg", "plan_ms_per_step", "time_s")],

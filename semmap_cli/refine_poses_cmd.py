@@ -53,8 +53,8 @@ def refine_poses(
 
     config = resolve_config(CONFIG, PRESETS, None, config_file, overrides)
     opened = Scan.open(scan)
-    c = run(opened, dst, config, ui.progress(), strict=strict, force=force)
-    t = c["timings_s"]
+    result = run(opened, dst, config, ui.progress(), strict=strict, force=force)
+    c, t = result.counts, result.timings_s
     ui.table(
         f"refined poses of {opened.meta.name} → {dst}",
         [
@@ -69,4 +69,4 @@ def refine_poses(
             ("time (s)", t["total"]),
         ],
     )
-    ui.print_json({"scan": str(scan), "dst": str(dst), **c})
+    ui.print_json({"scan": str(scan), "dst": str(dst), **c, "timings_s": t})

@@ -80,7 +80,8 @@ def synth(
     config = resolve_config(SPEC, PRESETS, preset, config_file, overrides, values=flags)
     from pipelines.synth.generate import run  # the renderer stack loads only when synth runs
 
-    summary = run(out, config, ui.progress(), overwrite=force)
+    result = run(out, config, ui.progress(), overwrite=force)
+    summary = {"out": str(result.out_dir), **result.counts}
     for s in summary["sessions"]:
         ui.table(
             f"synthetic scan → {s['path']}",

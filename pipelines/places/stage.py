@@ -1,6 +1,10 @@
 """The `places` stage: categorize every place of a map from the objects mapped inside it, into
 OUT/places/ (places.parquet; floorplan.svg and floorplan.png, the places named by category). Places: a
-polygon file, else the floor plan's rooms, else the whole map as one place."""
+polygon file, else the floor plan's rooms, else the whole map as one place.
+
+`strict` is accepted like every stage's, but there is nothing to skip: a broken objects row (a centre
+that is not finite, a score outside [0, 1], probs that are not finite or negative) already fails the
+run with BadInputError, strict or not. The progress ticks once per place categorized."""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ import numpy as np
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.inputs import Input
-from pipelines.io.stage import StageResult
+from pipelines.io.stage import Progress, SilentProgress, StageResult
 from pipelines.io.tables import floorplan
 from pipelines.io.tables import objects as map_objects
 from pipelines.io.tables.places import PNG, STAGE_DIR, SVG
@@ -37,7 +41,9 @@ OUTPUTS = (STAGE,)
 DRIVERS = 3
 
 
-def categorize_places(places: Places, objects, config: dict) -> list[PlaceResult]:
+def categorize_places(
+    places: Places, objects, config: dict, progress: Progress | None = None
+) -> list[PlaceResult]:
     """The posterior of each place from the objects whose centre lies in it, and its top drivers: the
     objects whose evidence for the winning category over the mean of the others is largest."""
     kb = knowledge_base(config["kb"], tuple(config["categories"]), config["kb_temperature"])
@@ -47,6 +53,8 @@ def categorize_places(places: Places, objects, config: dict) -> list[PlaceResult
     where = places.locate(objects.centre[:, :2])
     C = rows.shape[1]
     out = []
+    progress = progress or SilentProgress()
+    progress.start(len(places), "places")
     for i in range(len(places)):
         sel = np.flatnonzero(keep & (where == i))
         probs = posterior(lam[sel], C)
@@ -56,6 +64,8 @@ def categorize_places(places: Places, objects, config: dict) -> list[PlaceResult
         order = sel[np.argsort(-lift)][:DRIVERS]
         drivers = [f"{objects.label[j]} ({lift[np.flatnonzero(sel == j)[0]]:+.2f})" for j in order]
         out.append(PlaceResult(probs, len(sel), drivers))
+        progress.advance()
+    progress.finish()
     return out
 
 
@@ -63,8 +73,10 @@ def run(
     map_dir: str | Path,
     out_root: str | Path,
     config: dict,
+    progress: Progress | None = None,
     *,
     places_file: str | Path | None = None,
+    strict: bool = False,
     force: bool = False,
 ) -> StageResult:
     """Categorize the places of MAP (its objects/ and, when there, floorplan/) into OUT/places/."""
@@ -88,7 +100,7 @@ def run(
     with StageOutput(out_root, STAGE, record, inputs=inputs, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
-        results = categorize_places(places, objects, config)
+        results = categorize_places(places, objects, config, progress)
         cats = list(config["categories"])
         write_places(st.dir, places, cats, results)
         write_pictures(

@@ -12,6 +12,7 @@ import numpy as np
 from pipelines.errors import BadInputError
 from pipelines.io.inputs import SCAN, Input
 from pipelines.io.labels import COCO_LABELS
+from pipelines.io.stage import StageResult
 from pipelines.io.tables import floorplan
 from pipelines.io.tables.places import PLACES, STAGE_DIR
 from pipelines.places.artifacts import write_views
@@ -42,8 +43,9 @@ def known_beliefs(map_dir: Path, places: Places, categories: list[str]) -> np.nd
 
 def plan_views(
     map_dir: str | Path, path_file: str | Path, out_file: str | Path, config: dict, *, places_file=None
-) -> dict:
-    """Plan and write the views table; returns a summary (steps, timing, mean |pan|)."""
+) -> StageResult:
+    """Plan and write the views table; its counts are the summary (out: the table, policy, steps, places,
+    mean |pan|, plan time per step), its timings_s the total."""
     t0 = time.perf_counter()
     map_dir, out_file = Path(map_dir), Path(out_file)
     places = read_places_file(Path(places_file)) if places_file is not None else read_rooms(map_dir)
@@ -69,12 +71,12 @@ def plan_views(
         os.replace(tmp, out_file)
     finally:
         tmp.unlink(missing_ok=True)
-    return {
+    counts = {
         "out": str(out_file),
         "policy": config["policy"],
         "steps": len(path),
         "places": len(places),
         "mean_abs_pan_deg": round(float(np.degrees(np.abs(pans)).mean()), 2),
         "plan_ms_per_step": round(1000 * plan_s / len(path), 3),
-        "time_s": round(time.perf_counter() - t0, 3),
     }
+    return StageResult("plan_views", out_file.parent, counts, {"total": round(time.perf_counter() - t0, 3)})

@@ -32,7 +32,7 @@ from pipelines.io.frames import FrameLoop
 from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
-from pipelines.io.stage import Progress, SilentProgress
+from pipelines.io.stage import Progress, SilentProgress, StageResult
 from pipelines.poses.registration import candidate_pairs, measure, world_cloud
 
 INPUTS = (Input(SCAN),)
@@ -50,8 +50,9 @@ def prior_inflation(timestamps: np.ndarray, correlation_s: float) -> float:
 def run(
     scan: Scan, dst: str | Path, config: dict, progress: Progress | None = None, *, strict: bool = False,
     force: bool = False,
-) -> dict:  # fmt: skip
-    """Refine the poses of `scan` into the scan folder `dst`; the counts and timings of the run."""
+) -> StageResult:  # fmt: skip
+    """Refine the poses of `scan` into the scan folder `dst`; the counts and timings of the run (timings_s:
+    clouds, registration, solve, total)."""
     progress = progress or SilentProgress()
     if not scan.has_depth:
         raise BadInputError(
@@ -96,7 +97,7 @@ def run(
     t3 = time.perf_counter()
     _write(scan, dst, np.array(rows), refined, posterior, force)
     moved = np.linalg.norm(refined[:, :3, 3] - poses_a[:, :3, 3], axis=1)
-    return {
+    counts = {
         "frames": len(scan),
         "refined_frames": len(rows),
         "skipped_frames": loop.skipped,
@@ -106,13 +107,14 @@ def run(
         "prior_inflation": round(inflation, 3),
         "moved_median_m": round(float(np.median(moved)), 4),
         "moved_max_m": round(float(moved.max()), 4),
-        "timings_s": {
-            "clouds": round(t1 - t0, 3),
-            "registration": round(t2 - t1, 3),
-            "solve": round(t3 - t2, 3),
-            "total": round(time.perf_counter() - t0, 3),
-        },
     }
+    timings = {
+        "clouds": round(t1 - t0, 3),
+        "registration": round(t2 - t1, 3),
+        "solve": round(t3 - t2, 3),
+        "total": round(time.perf_counter() - t0, 3),
+    }
+    return StageResult("refine-poses", dst, counts, timings)
 
 
 def _write(scan: Scan, dst: Path, rows: np.ndarray, poses: np.ndarray, covs: np.ndarray, force: bool) -> None:

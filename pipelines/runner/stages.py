@@ -68,13 +68,11 @@ def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> Stage
     manifest."""
     with _scan_output(ctx, "refine-poses", config, [ctx.scan_root]) as st:
         if not st.up_to_date:
-            counts = poses_stage.run(
+            result = poses_stage.run(
                 Scan.open(ctx.scan_root), ctx.folder, config, ctx.progress, strict=ctx.strict, force=True
             )
-            timings = counts.pop("timings_s")
-            timings.pop("total")  # StageOutput times the whole stage
-            st.counts.update(counts)
-            st.timings_s.update(timings)
+            st.counts.update(result.counts)  # StageOutput times the whole stage: its own total
+            st.timings_s.update({k: v for k, v in result.timings_s.items() if k != "total"})
     return st.result
 
 
@@ -138,8 +136,9 @@ def run_places(ctx: RunContext, options: Options, config: Config) -> StageResult
     """The places of the objects' MAP (its floor plan's rooms, or `places`) categorized → places/."""
     places_file = _option_path(options["places_file"])
     return places_stage.run(
-        _map_dir(ctx, OBJECTS), ctx.root, config, places_file=places_file, force=ctx.force
-    )
+        _map_dir(ctx, OBJECTS), ctx.root, config, ctx.progress, places_file=places_file, strict=ctx.strict,
+        force=ctx.force,
+    )  # fmt: skip
 
 
 def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageResult:
@@ -153,11 +152,11 @@ def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageRe
     with StageOutput(ctx.root, "plan_views", config, inputs=inputs, force=ctx.force) as st:
         if not st.up_to_date:
             out_file = st.dir / f"views_{config['policy']}.parquet"
-            summary = plan_views_stage.plan_views(
+            result = plan_views_stage.plan_views(
                 map_dir, path_file, out_file, config, places_file=places_file
             )
-            st.timings_s["plan"] = summary.pop("time_s")
-            st.counts.update({k: v for k, v in summary.items() if k != "out"})
+            st.timings_s["plan"] = result.timings_s["total"]
+            st.counts.update({k: v for k, v in result.counts.items() if k != "out"})
     return st.result
 
 

@@ -19,7 +19,7 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_writer import ScanWriter
-from pipelines.io.stage import Progress, SilentProgress
+from pipelines.io.stage import Progress, SilentProgress, StageResult
 from pipelines.io.tables.gt import CHANGES_JSON
 from pipelines.synth.coco_labels import COCO_LABELS
 from pipelines.synth.coverage import plan_coverage
@@ -50,8 +50,10 @@ def load_layout(config: dict) -> Layout:
     return generate_layout(config, seed)
 
 
-def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite: bool = False) -> dict:
-    """Generate the scan(s) at `out`; returns a summary (per session: counts, timings, paths)."""
+def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite: bool = False) -> StageResult:
+    """Generate the scan(s) at `out`; its counts are the summary (layout sizes and, per session, counts,
+    timings, path), its timings_s the total."""
+    t0 = time.perf_counter()
     progress = progress or SilentProgress()
     seed = int(config["seed"])
     layout = load_layout(config)
@@ -62,7 +64,6 @@ def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite:
     out = Path(out)
     context = atomic_directory(out, overwrite=overwrite) if len(sessions) > 1 else nullcontext(out)
     summary: dict = {
-        "out": str(out),
         "layout": layout.name,
         "rooms": len(layout.rooms),
         "walls": len(layout.walls),
@@ -85,7 +86,7 @@ def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite:
                     overwrite=overwrite and len(sessions) == 1,
                 )
             )
-    return summary
+    return StageResult("synth", out, summary, {"total": round(time.perf_counter() - t0, 3)})
 
 
 def _session(

@@ -39,7 +39,7 @@ def test_everything_is_seen(tmp_path: Path, preset: str) -> None:
     cfg = resolve_config(
         SPEC, PRESETS, preset, overrides=[*LOW_RES, "width=160", "height=120", "poses='exact'"]
     )
-    summary = run(tmp_path / preset, cfg)
+    summary = run(tmp_path / preset, cfg).counts
     seen = json.loads((tmp_path / preset / "gt" / "visibility.json").read_text())
     for kind in ("walls", "openings", "objects", "floors", "ceilings"):
         unseen = [k for k, v in seen[kind].items() if v == 0]
