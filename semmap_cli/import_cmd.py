@@ -101,8 +101,9 @@ def import_scan(
     force: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.importers import import_stage
     from pipelines.io.importers.common import ImportOptions
-    from pipelines.io.importers.common import import_scan as run_import
+    from pipelines.io.scan_format import SCAN_JSON, ScanMeta
 
     module = _importers()[fmt]
     if any(o.split("=", 1)[0] == "help" for o in overrides):
@@ -117,17 +118,17 @@ def import_scan(
     if not src.exists():
         raise ConfigError(src, "source folder does not exist")
     t0 = time.perf_counter()
-    source = module.open_source(src, config)
     options = ImportOptions(stride, max_frames, link, pose_sigma, strict, force)
-    counts = run_import(source, dst, options, ui.progress())
+    counts = import_stage.run(src, fmt, dst, config, options, ui.progress()).counts
     elapsed = time.perf_counter() - t0
+    camera = ScanMeta.load(dst / SCAN_JSON).camera
     ui.table(
         f"imported {fmt} → {dst}",
         [
             ("frames", counts["frames"]),
             ("skipped frames", counts["skipped"]),
             *([("detections", counts["detections"])] if counts["detections"] is not None else []),
-            ("resolution", f"{source.camera.width}×{source.camera.height}"),
+            ("resolution", f"{camera.width}×{camera.height}"),
             ("z-up from", counts["up_method"]),
             ("largest SO(3) correction", counts["so3_max_correction"]),
             ("time (s)", round(elapsed, 2)),

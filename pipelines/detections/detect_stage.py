@@ -37,6 +37,7 @@ from pipelines.detections.runners import open_detector
 from pipelines.detections.runners.common import Detector, Kept, class_probs
 from pipelines.detections.runners.labels import label_map
 from pipelines.errors import BadInputError
+from pipelines.io.artifacts import StageOutput
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
 from pipelines.io.frames import FrameLoop, tick
@@ -273,10 +274,49 @@ def run(
     strict: bool = False,
     out_dir: Path | None = None,
     force: bool = False,
+    manifest_root: Path | None = None,
+    record: dict[str, Any] | None = None,
 ) -> StageResult:
     """Detect objects in every frame of `scan` with `model` (architecture `arch`), replacing the scan's
     thing detections, or writing them into the new scan folder `out_dir` (`force`: replace it if it
-    exists); `labels` is the model's class-name file (default: COCO's 80)."""
+    exists); `labels` is the model's class-name file (default: COCO's 80).
+
+    With `manifest_root` (a pipeline's OUT), the run is recorded in manifest_root/detect/ and skipped
+    when up to date: its input fingerprint covers the scan's frames, images and depth, the model and the
+    labels file but not the detections it replaces, its configuration fingerprint `record` (the keys of
+    the pipeline entry) and `config`. It is redone when the output has no detections.parquet (a rerun
+    of refine-poses rewrote the working scan), and with `force`."""
+    if manifest_root is None:
+        return _detect(scan, model, arch, config, progress, labels, strict, out_dir, force)
+    model = Path(model)
+    out = scan.root if out_dir is None else Path(out_dir)
+    root = scan.root
+    inputs = [
+        p for p in (root / FRAMES_PARQUET, root / "rgb", root / "depth", model, labels) if p and p.exists()
+    ]
+    force = force or not (out / DETECTIONS_PARQUET).is_file()
+    fingerprint = {**(record or {}), **config}
+    with StageOutput(manifest_root, STAGE, fingerprint, inputs=inputs, force=force) as st:
+        if st.up_to_date:
+            return st.result
+        result = _detect(scan, model, arch, config, progress, labels, strict, out_dir, True)
+        st.counts.update(result.counts)
+        st.warnings.extend(result.warnings)
+    return st.result
+
+
+def _detect(
+    scan: Scan,
+    model: Path,
+    arch: str,
+    config: dict[str, Any],
+    progress: Progress | None,
+    labels: Path | None,
+    strict: bool,
+    out_dir: Path | None,
+    force: bool,
+) -> StageResult:
+    """One detection run (`run` without its manifest)."""
     t_start = time.perf_counter()
     progress = progress or SilentProgress()
     model = Path(model)

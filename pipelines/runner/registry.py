@@ -26,8 +26,7 @@ from pipelines.detections.runners import architectures
 from pipelines.floorplan import config as floorplan_config
 from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.config import ConfigSpec, Param
-from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers import common as import_common
+from pipelines.io.importers import IMPORTERS, import_stage
 from pipelines.io.inputs import Input, in_scan
 from pipelines.io.stage import StageResult
 from pipelines.localize import build as build_map_stage
@@ -137,8 +136,8 @@ STAGES: dict[str, StageDef] = {
             "SOURCE (a dataset folder) → scan/, the working scan of the stages after it",
             stages.run_import,
             lambda options: StageConfig(IMPORTERS[options["format"]].CONFIG),
-            import_common.INPUTS,
-            import_common.OUTPUTS,
+            import_stage.INPUTS,
+            import_stage.OUTPUTS,
             "scan",
             options={
                 "format": Param("", "the dataset format (semmap import FORMAT)", ("", *IMPORTERS)),

@@ -18,10 +18,10 @@ from eval.report import Report, write
 from pipelines.detections import detect_stage, refine_stage
 from pipelines.floorplan import stage as floorplan_stage
 from pipelines.io.artifacts import StageOutput
-from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers.common import ImportOptions, import_scan
+from pipelines.io.importers import import_stage
+from pipelines.io.importers.common import ImportOptions
 from pipelines.io.inputs import DETECTIONS, SCAN
-from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET
+from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
 from pipelines.io.tables.floorplan import STAGE_DIR as FLOORPLAN
@@ -42,25 +42,25 @@ Config = dict[str, Any]
 
 @contextmanager
 def _scan_output(ctx: RunContext, name: str, record: Config, inputs: list[Path]) -> Iterator[StageOutput]:
-    """The StageOutput of a stage that writes a whole scan into ctx.folder (import → scan/, refine-poses
-    → poses/): its manifest goes to root/NAME/, so the scan folder stays a plain scan; redone when the
-    scan is gone."""
+    """The StageOutput of a stage that writes a whole scan into ctx.folder (refine-poses → poses/; import
+    does the same in import_stage.run): its manifest goes to root/NAME/, so the scan folder stays a plain
+    scan; redone when the scan is gone."""
     force = ctx.force or ctx.folder is None or not ctx.folder.is_dir()
     with StageOutput(ctx.root, name, record, inputs=inputs, force=force) as st:
         yield st
 
 
 def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """SOURCE (a dataset folder of `options["format"]`) → scan/; import/ holds the manifest."""
+    """SOURCE (a dataset folder of `options["format"]`) → scan/; import/ holds the manifest
+    (import_stage.run: skipped when up to date)."""
     sigma = tuple(options["pose_sigma"]) or None
-    with _scan_output(ctx, "import", {**options, **config}, [ctx.source]) as st:
-        if not st.up_to_date:
-            source = IMPORTERS[options["format"]].open_source(ctx.source, config)
-            opts = ImportOptions(
-                options["stride"], options["max_frames"] or None, options["link"], sigma, ctx.strict, True
-            )
-            st.counts.update(import_scan(source, ctx.folder, opts, ctx.progress))
-    return st.result
+    opts = ImportOptions(
+        options["stride"], options["max_frames"] or None, options["link"], sigma, ctx.strict, True
+    )
+    return import_stage.run(
+        ctx.source, options["format"], ctx.folder, config, opts, ctx.progress, manifest_root=ctx.root,
+        record=options, force=ctx.force,
+    )  # fmt: skip
 
 
 def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> StageResult:
@@ -77,25 +77,13 @@ def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> Stage
 
 
 def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The ONNX detector into the working scan (as `semmap detect`); detect/ holds the manifest, whose
-    input fingerprint covers the frames, images and model but not the detections it replaces. Redone
-    when the scan has no detections (a rerun of refine-poses rewrote the working scan)."""
-    root = ctx.scan_root
-    model = Path(options["model"])
+    """The ONNX detector into the working scan (as `semmap detect`); detect/ holds the manifest
+    (detect_stage.run: skipped when up to date)."""
     labels = Path(options["labels"]) if options["labels"] else None
-    inputs = [
-        p for p in (root / FRAMES_PARQUET, root / "rgb", root / "depth", model, labels) if p and p.exists()
-    ]
-    force = ctx.force or not (root / DETECTIONS_PARQUET).is_file()
-    with StageOutput(ctx.root, "detect", {**options, **config}, inputs=inputs, force=force) as st:
-        if st.up_to_date:
-            return st.result
-        result = detect_stage.run(
-            Scan.open(root), model, options["arch"], config, ctx.progress, labels=labels, strict=ctx.strict
-        )
-        st.counts.update(result.counts)
-        st.warnings.extend(result.warnings)
-    return st.result
+    return detect_stage.run(
+        Scan.open(ctx.scan_root), Path(options["model"]), options["arch"], config, ctx.progress,
+        labels=labels, strict=ctx.strict, force=ctx.force, manifest_root=ctx.root, record=options,
+    )  # fmt: skip
 
 
 def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult:
