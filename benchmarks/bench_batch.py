@@ -16,7 +16,7 @@ from benchmarks.common import median
 from pipelines.io.config import resolve_config
 from pipelines.runner.batch import run_batch
 from pipelines.runner.batch_file import load_batch
-from pipelines.synth import generate
+from pipelines.synth import synth_stage
 from pipelines.synth.presets import PRESETS, SPEC
 
 SCANS = 8
@@ -41,7 +41,7 @@ def run() -> dict:
     try:
         for i in range(SCANS):
             cfg = resolve_config(SPEC, PRESETS, "tiny", overrides=[*SCAN_KEYS, f"seed={100 + i}"])
-            generate.run(root / "scans" / f"s{i}", cfg)
+            synth_stage.run(root / "scans" / f"s{i}", cfg)
         (root / "pipeline.toml").write_text(PIPELINE)
         walls: dict[int, list[float]] = {1: [], 2: []}
         busy: dict[int, list[float]] = {1: [], 2: []}  # the scans' own seconds, summed

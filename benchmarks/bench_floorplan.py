@@ -1,6 +1,6 @@
 """Sigma-FP floor plans: accuracy on synth presets × seeds, ablations, a dense baseline, speed, memory.
 
-Must-show table of issue 4. Scans come from `semmap synth` (pipelines.synth.generate); contenders that
+Must-show table of issue 4. Scans come from `semmap synth` (pipelines.synth.synth_stage); contenders that
 are timed or whose peak memory is reported run in a fresh subprocess each (peak RSS is per process).
 Accuracy scans are 160×120, where the stage's default sample grid (160 wide) is the full image, the same
 angular sampling as 640×480 at stride 4; speed is measured on a 640×480 scan.
@@ -39,7 +39,7 @@ def _synth(
     out: Path, preset: str, seed: int, poses: str, frames: int, width: int = 160, height: int = 120
 ) -> Path:
     from pipelines.io.config import resolve_config
-    from pipelines.synth import generate
+    from pipelines.synth import synth_stage
     from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
     from pipelines.synth.presets import SPEC
 
@@ -56,7 +56,7 @@ def _synth(
                 f"height={height}",
             ],
         )
-        generate.run(out, cfg, overwrite=True)
+        synth_stage.run(out, cfg, overwrite=True)
     return out
 
 

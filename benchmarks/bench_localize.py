@@ -55,11 +55,11 @@ def _kitchen(tmp: Path) -> tuple[Path, list[str], list[str]]:
 
 def _synth(tmp: Path) -> tuple[Path, Path]:
     from pipelines.io.config import resolve_config
-    from pipelines.synth import generate
+    from pipelines.synth import synth_stage
     from pipelines.synth.presets import PRESETS, SPEC
 
     sets = [f"frames={SYNTH_FRAMES}", 'poses="exact"', 'detector="none"', "sessions=2", "change=0.0", *LOOK]
-    generate.run(tmp / "home", resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
+    synth_stage.run(tmp / "home", resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
     return tmp / "home" / "session1", tmp / "home" / "session2"
 
 

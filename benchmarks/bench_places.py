@@ -31,13 +31,13 @@ PLAN_STEPS, PLAN_HORIZON = 200, 10
 def _synth(out: Path, preset: str, seed: int) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.io.tables.gt import LAYOUT_JSON
-    from pipelines.synth import generate
+    from pipelines.synth import synth_stage
     from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
     from pipelines.synth.presets import SPEC
 
     if not LAYOUT_JSON.path(out).exists():
         sets = [f"seed={seed}", "width=160", "height=120", 'detector="none"', "fps=2", "gt_points_per_m2=5"]
-        generate.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets), overwrite=True)
+        synth_stage.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets), overwrite=True)
     return out
 
 

@@ -42,12 +42,12 @@ TUM = "tum_fr3_long_office_yolo"
 
 def _synth(out: Path, detector: str, seed: int, fps: float) -> Path:
     from pipelines.io.config import resolve_config
-    from pipelines.synth import generate
+    from pipelines.synth import synth_stage
     from pipelines.synth.presets import PRESETS, SPEC
 
     if not FRAMES.path(out).exists():
         sets = [f"seed={seed}", f'detector="{detector}"', f"fps={fps}", "width=640", "height=480"]
-        generate.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
+        synth_stage.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
     return out
 
 

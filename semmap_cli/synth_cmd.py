@@ -78,7 +78,7 @@ def synth(
         "change": change,
     }
     config = resolve_config(SPEC, PRESETS, preset, config_file, overrides, values=flags)
-    from pipelines.synth.generate import run  # the renderer stack loads only when synth runs
+    from pipelines.synth.synth_stage import run  # the renderer stack loads only when synth runs
 
     result = run(out, config, ui.progress(), overwrite=force)
     summary = {"out": str(result.out_dir), **result.counts}

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipelines.io.config import resolve_config
-from pipelines.synth import generate
+from pipelines.synth import synth_stage
 from pipelines.synth.presets import PRESETS, SPEC
 
 # 30 frames at 96×72 of the tiny two-room home: a whole pipeline runs in about two seconds.
@@ -18,7 +18,7 @@ stages = ["floorplan", "eval-floorplan", "refine-detections", "eval-detections"]
 
 def synth_scan(path: Path, seed: int) -> Path:
     """A tiny synthetic scan with exact ground truth at `path`."""
-    generate.run(path, resolve_config(SPEC, PRESETS, "tiny", overrides=[*TINY, f"seed={seed}"]))
+    synth_stage.run(path, resolve_config(SPEC, PRESETS, "tiny", overrides=[*TINY, f"seed={seed}"]))
     return path
 
 

@@ -16,7 +16,7 @@ from pipelines.io.config import resolve_config
 from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_reader import Scan
 from pipelines.io.scan_writer import ScanWriter
-from pipelines.synth import generate
+from pipelines.synth import synth_stage
 from pipelines.synth.presets import PRESETS, SPEC
 from tests.localize_cli import cli_json, query_and_evaluate
 
@@ -26,7 +26,7 @@ LOOK = ["appearance_seed=0", "texture_size=4096", "distinct_faces=true"]
 def _synth(out: Path, seed: int, frames: int, sessions: int) -> None:
     sets = [f"seed={seed}", f"frames={frames}", "width=320", "height=240", 'poses="exact"', 'detector="none"',
             f"sessions={sessions}", "change=0.0", *LOOK]  # fmt: skip
-    generate.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
+    synth_stage.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
 
 
 @pytest.fixture(scope="module")

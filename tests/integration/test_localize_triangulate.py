@@ -17,7 +17,7 @@ from pipelines.io.scan_reader import Scan
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.localize.config import BUILD_CONFIG
 from pipelines.localize.mapdata import load_map
-from pipelines.synth import generate
+from pipelines.synth import synth_stage
 from pipelines.synth.presets import PRESETS, SPEC
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
 from tests.factories import make_scan
@@ -42,7 +42,7 @@ def without_depth(src: Path, dst: Path) -> Path:
 @pytest.fixture(scope="module")
 def home(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("tri")
-    generate.run(root / "home", resolve_config(SPEC, PRESETS, "home3", overrides=SYNTH), overwrite=True)
+    synth_stage.run(root / "home", resolve_config(SPEC, PRESETS, "home3", overrides=SYNTH), overwrite=True)
     without_depth(root / "home" / "session1", root / "nodepth")
     root.joinpath("build.json").write_text(
         json.dumps(cli_json("localize", "build-map", root / "nodepth", root / "map"))

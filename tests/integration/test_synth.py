@@ -11,8 +11,8 @@ from click.testing import CliRunner
 
 from pipelines.io.config import resolve_config
 from pipelines.io.validate import validate_scan
-from pipelines.synth.generate import run
 from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 
 LOW_RES = ["width=64", "height=48", "detector='none'", "gt_points_per_m2=20.0"]
