@@ -150,7 +150,7 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     from pipelines.io.tables.gt import TRAJECTORY
     from pipelines.io.tables.scan import FRAMES
     from pipelines.poses.config import CONFIG, PRESETS
-    from pipelines.poses.stage import run
+    from pipelines.poses.refine_poses_stage import run
 
     dst = scan.parent / f"{scan.name}-refined"
     t0 = time.perf_counter()

@@ -49,7 +49,7 @@ def refine_poses(
     ui: Ui,
 ) -> None:
     from pipelines.io.scan_reader import Scan
-    from pipelines.poses.stage import run  # Open3D's ICP loads only when it runs
+    from pipelines.poses.refine_poses_stage import run  # Open3D's ICP loads only when it runs
 
     config = resolve_config(CONFIG, PRESETS, None, config_file, overrides)
     opened = Scan.open(scan)

@@ -39,7 +39,7 @@ from pipelines.places import config as places_config
 from pipelines.places import stage as places_stage
 from pipelines.places import views as plan_views_stage
 from pipelines.poses import config as poses_config
-from pipelines.poses import stage as poses_stage
+from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner import places_eval, stages
 from pipelines.runner.context import RunContext
 
