@@ -2,7 +2,7 @@
 selection for a pan camera (MDP next best view over the planned path); docs/places.md."""
 
 from pipelines.places.config import CONFIG, PRESETS, SIM_CONFIG
-from pipelines.places.stage import run
-from pipelines.places.views import plan_views
+from pipelines.places.places_stage import run
+from pipelines.places.plan_views_stage import plan_views
 
 __all__ = ["CONFIG", "PRESETS", "SIM_CONFIG", "plan_views", "run"]

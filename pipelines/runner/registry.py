@@ -36,8 +36,7 @@ from pipelines.objects import stage as objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.config import BACKEND_BOXES
 from pipelines.places import config as places_config
-from pipelines.places import stage as places_stage
-from pipelines.places import views as plan_views_stage
+from pipelines.places import places_stage, plan_views_stage
 from pipelines.poses import config as poses_config
 from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner import places_eval, stages
