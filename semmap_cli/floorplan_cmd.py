@@ -12,13 +12,13 @@ from semmap_cli.ui import Ui, command
 
 
 def _presets() -> dict:
-    from pipelines.floorplan.config import PRESETS
+    from pipelines.floorplan.floorplan_config import PRESETS
 
     return PRESETS
 
 
 def _reference() -> str:
-    from pipelines.floorplan.config import CONFIG
+    from pipelines.floorplan.floorplan_config import CONFIG
 
     return presets_and_keys(_presets(), CONFIG, "docs/floorplan.md")
 

@@ -23,8 +23,7 @@ from eval.places import HEADLINE as PLACES_HEADLINE
 from eval.report import EVAL_DIR
 from pipelines.detections import detect_config, detect_stage, refine_config, refine_stage
 from pipelines.detections.runners import architectures
-from pipelines.floorplan import config as floorplan_config
-from pipelines.floorplan import stage as floorplan_stage
+from pipelines.floorplan import floorplan_config, floorplan_stage
 from pipelines.io.config import ConfigSpec, Param
 from pipelines.io.importers import IMPORTERS, import_stage
 from pipelines.io.inputs import Input, in_scan

@@ -16,7 +16,7 @@ from typing import Any
 
 from eval.report import Report, write
 from pipelines.detections import detect_stage, refine_stage
-from pipelines.floorplan import stage as floorplan_stage
+from pipelines.floorplan import floorplan_stage
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import import_stage
 from pipelines.io.importers.common import ImportOptions

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from pipelines.detections import detect_config, refine_config
-from pipelines.floorplan import config as floorplan_config
+from pipelines.floorplan import floorplan_config
 from pipelines.io.config import ConfigSpec, resolve_config
 from pipelines.io.frame_config import READ_CONFIG
 from pipelines.localize import config as localize_config

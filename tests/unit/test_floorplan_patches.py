@@ -15,7 +15,7 @@ from pipelines.core.plane_space import (
     world_pps_jacobians,
 )
 from pipelines.core.se3 import make_T, perturb_pose, so3_exp
-from pipelines.floorplan.config import CONFIG
+from pipelines.floorplan.floorplan_config import CONFIG
 from pipelines.floorplan.patches import extract_patches
 from pipelines.floorplan.wall_points import frame_points
 

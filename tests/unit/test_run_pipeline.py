@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from pipelines.errors import ConfigError
-from pipelines.floorplan.config import CONFIG as FLOORPLAN_CONFIG
+from pipelines.floorplan.floorplan_config import CONFIG as FLOORPLAN_CONFIG
 from pipelines.io.inputs import SCAN, in_scan
 from pipelines.io.stage import SilentProgress
 from pipelines.runner.order import Entry, dependency_order, predecessors
