@@ -167,8 +167,8 @@ def _refined(scan: Path) -> tuple[Path, dict]:
 
 def _refined_detections(scan: Path) -> Path:
     """`semmap refine-detections SCAN SCAN-refdet` (kept when it exists, default preset): its OUT."""
-    from pipelines.detections.refine_config import CONFIG
-    from pipelines.detections.refine_stage import run
+    from pipelines.detections.refine_detections_config import CONFIG
+    from pipelines.detections.refine_detections_stage import run
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from pipelines.detections.refine_config import CONFIG, PRESETS
+from pipelines.detections.refine_detections_config import CONFIG, PRESETS
 from pipelines.io.config import resolve_config
 from semmap_cli.options import presets_and_keys, stage_options
 from semmap_cli.ui import Ui, command
@@ -45,7 +45,7 @@ def refine_detections(
     strict: bool,
     ui: Ui,
 ) -> None:
-    from pipelines.detections.refine_stage import run  # the refinement loads only when it runs
+    from pipelines.detections.refine_detections_stage import run  # the refinement loads only when it runs
     from pipelines.io.scan_reader import Scan
 
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)

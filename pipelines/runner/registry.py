@@ -21,7 +21,12 @@ from eval import localize as eval_localize
 from eval import objects as eval_objects
 from eval.places import HEADLINE as PLACES_HEADLINE
 from eval.report import EVAL_DIR
-from pipelines.detections import detect_config, detect_stage, refine_config, refine_stage
+from pipelines.detections import (
+    detect_config,
+    detect_stage,
+    refine_detections_config,
+    refine_detections_stage,
+)
 from pipelines.detections.runners import architectures
 from pipelines.floorplan import floorplan_config, floorplan_stage
 from pipelines.io.config import ConfigSpec, Param
@@ -176,10 +181,10 @@ STAGES: dict[str, StageDef] = {
             "refine-detections",
             "spatio-temporal refinement of the scan's detections → detections/",
             stages.run_refine,
-            _static(refine_config.CONFIG, refine_config.PRESETS),
-            refine_stage.INPUTS,
-            refine_stage.OUTPUTS,
-            refine_stage.STAGE,
+            _static(refine_detections_config.CONFIG, refine_detections_config.PRESETS),
+            refine_detections_stage.INPUTS,
+            refine_detections_stage.OUTPUTS,
+            refine_detections_stage.STAGE,
         ),
         StageDef(
             "floorplan",

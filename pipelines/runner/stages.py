@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from eval.report import Report, write
-from pipelines.detections import detect_stage, refine_stage
+from pipelines.detections import detect_stage, refine_detections_stage
 from pipelines.floorplan import floorplan_stage
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import import_stage
@@ -87,7 +87,9 @@ def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult
 
 def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult:
     scan = Scan.open(ctx.scan_root)
-    return refine_stage.run(scan, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
+    return refine_detections_stage.run(
+        scan, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force
+    )
 
 
 def run_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:

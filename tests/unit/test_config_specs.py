@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from pipelines.detections import detect_config, refine_config
+from pipelines.detections import detect_config, refine_detections_config
 from pipelines.floorplan import floorplan_config
 from pipelines.io.config import ConfigSpec, resolve_config
 from pipelines.io.frame_config import READ_CONFIG
@@ -22,7 +22,7 @@ from pipelines.poses import config as poses_config
 FRAME_STAGES: dict[str, tuple[ConfigSpec, Mapping[str, Mapping[str, Any]]]] = {
     "floorplan": (floorplan_config.CONFIG, floorplan_config.PRESETS),
     "detect": (detect_config.CONFIG, detect_config.PRESETS),
-    "refine-detections": (refine_config.CONFIG, refine_config.PRESETS),
+    "refine-detections": (refine_detections_config.CONFIG, refine_detections_config.PRESETS),
     "objects boxes": (objects_config.CONFIG, objects_config.PRESETS),
     "objects voxels": (voxels_config.CONFIG, voxels_config.PRESETS),
     "refine-poses": (poses_config.CONFIG, poses_config.PRESETS),

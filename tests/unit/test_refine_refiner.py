@@ -8,7 +8,7 @@ import pytest
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import invert_T, make_T, so3_exp, transform_points
 from pipelines.detections.propagation import crop_mask
-from pipelines.detections.refine_config import CONFIG
+from pipelines.detections.refine_detections_config import CONFIG
 from pipelines.detections.refiner import FrameInput, Refiner
 
 CAM = PinholeCamera(320, 240, 262.5, 262.5, 159.5, 119.5)
