@@ -96,9 +96,9 @@ def _map(
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
     from pipelines.io.stage import SilentProgress
-    from pipelines.objects.config import CONFIG
-    from pipelines.objects.config import PRESETS as OBJECT_PRESETS
-    from pipelines.objects.stage import run
+    from pipelines.objects.boxes.boxes_config import CONFIG
+    from pipelines.objects.boxes.boxes_config import PRESETS as OBJECT_PRESETS
+    from pipelines.objects.objects_stage import run
 
     config = resolve_config(CONFIG, OBJECT_PRESETS, preset)
     result = run(

@@ -67,7 +67,7 @@ def _map(scan: Path, out: Path, method: str) -> dict:
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
     from pipelines.objects.backends import get_backend
-    from pipelines.objects.stage import run
+    from pipelines.objects.objects_stage import run
 
     backend = get_backend("boxes" if method == "boxes" else "voxels")
     preset = backend.default_preset if method == "boxes" else method

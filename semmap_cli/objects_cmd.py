@@ -8,8 +8,8 @@ import click
 
 from pipelines.errors import ConfigError
 from pipelines.io.config import describe, resolve_config
-from pipelines.objects import config as boxes_config
-from pipelines.objects.config import BACKEND_BOXES, BACKEND_VOXELS
+from pipelines.objects.boxes import boxes_config
+from pipelines.objects.boxes.boxes_config import BACKEND_BOXES, BACKEND_VOXELS
 from pipelines.objects.voxels import config as voxels_config
 from semmap_cli.options import (
     config_options,
@@ -105,7 +105,7 @@ def objects(
 ) -> None:
     from pipelines.io.scan_reader import Scan
     from pipelines.objects.backends import get_backend
-    from pipelines.objects.stage import run  # the mappers (Open3D) load only when it runs
+    from pipelines.objects.objects_stage import run  # the mappers (Open3D) load only when it runs
 
     chosen = get_backend(backend)
     preset = preset or chosen.default_preset

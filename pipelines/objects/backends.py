@@ -16,7 +16,7 @@ from typing import Protocol
 
 from pipelines.errors import ConfigError
 from pipelines.io.config import Param
-from pipelines.objects import config as boxes_config
+from pipelines.objects.boxes import boxes_config
 from pipelines.objects.boxes.mapper import BoxMapper
 from pipelines.objects.inputs import FrameDetections, FrameView
 from pipelines.objects.model import MapObject

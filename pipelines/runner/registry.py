@@ -36,9 +36,9 @@ from pipelines.io.stage import StageResult
 from pipelines.localize import build as build_map_stage
 from pipelines.localize import config as localize_config
 from pipelines.localize import query as query_stage
-from pipelines.objects import stage as objects_stage
+from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
-from pipelines.objects.config import BACKEND_BOXES
+from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
 from pipelines.places import config as places_config
 from pipelines.places import places_stage, plan_views_stage
 from pipelines.poses import config as poses_config

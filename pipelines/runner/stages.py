@@ -29,7 +29,7 @@ from pipelines.io.tables.objects import STAGE_DIR as OBJECTS
 from pipelines.localize import build as build_map_stage
 from pipelines.localize import query as query_stage
 from pipelines.localize.mapdata import STAGE as LOCALIZE_MAP
-from pipelines.objects import stage as objects_stage
+from pipelines.objects import objects_stage
 from pipelines.places import places_stage, plan_views_stage
 from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner.context import RunContext

@@ -24,8 +24,8 @@ from pipelines.io.config import resolve_config
 from pipelines.io.detections import read_detections
 from pipelines.io.masks import read_mask
 from pipelines.io.scan_reader import Scan
+from pipelines.objects.boxes.boxes_config import CONFIG, DEFAULT_PRESET, PRESETS
 from pipelines.objects.boxes.points import mask_points
-from pipelines.objects.config import CONFIG, DEFAULT_PRESET, PRESETS
 from pipelines.objects.inputs import FrameView
 from semmap_cli.main import cli
 

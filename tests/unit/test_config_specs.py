@@ -13,7 +13,7 @@ from pipelines.floorplan import floorplan_config
 from pipelines.io.config import ConfigSpec, resolve_config
 from pipelines.io.frame_config import READ_CONFIG
 from pipelines.localize import config as localize_config
-from pipelines.objects import config as objects_config
+from pipelines.objects.boxes import boxes_config as objects_config
 from pipelines.objects.voxels import config as voxels_config
 from pipelines.places import config as places_config
 from pipelines.poses import config as poses_config

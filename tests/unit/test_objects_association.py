@@ -6,11 +6,11 @@ import numpy as np
 
 from pipelines.io.config import resolve_config
 from pipelines.objects.boxes.association import associate
+from pipelines.objects.boxes.boxes_config import CONFIG, PRESETS
 from pipelines.objects.boxes.faces import corners_from_faces
 from pipelines.objects.boxes.fusion import new_object
 from pipelines.objects.boxes.merging import merge_duplicates
 from pipelines.objects.boxes.observation import Observation
-from pipelines.objects.config import CONFIG, PRESETS
 
 K1 = 20  # entries of the class distributions
 CUP, CHAIR = np.full(K1, 0.03 / (K1 - 1)), np.full(K1, 0.03 / (K1 - 1))

@@ -7,6 +7,7 @@ import pytest
 
 from pipelines.core.categorical import normalize
 from pipelines.io.config import resolve_config
+from pipelines.objects.boxes.boxes_config import CONFIG, PRESETS
 from pipelines.objects.boxes.faces import corners_from_faces
 from pipelines.objects.boxes.fusion import (
     detection_rate,
@@ -16,7 +17,6 @@ from pipelines.objects.boxes.fusion import (
     observation_weight,
 )
 from pipelines.objects.boxes.observation import Observation
-from pipelines.objects.config import CONFIG, PRESETS
 
 P = np.array([0.7, 0.2, 0.1])
 

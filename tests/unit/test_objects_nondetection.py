@@ -6,11 +6,11 @@ import numpy as np
 
 from pipelines.core.boxes3d import box_corners
 from pipelines.io.config import resolve_config
+from pipelines.objects.boxes.boxes_config import CONFIG, PRESETS
 from pipelines.objects.boxes.faces import corners_from_faces
 from pipelines.objects.boxes.fusion import new_object
 from pipelines.objects.boxes.nondetection import boxes_corners, expected, seen_by_any
 from pipelines.objects.boxes.observation import Observation
-from pipelines.objects.config import CONFIG, PRESETS
 from tests.unit.objects_scene import CAMERA, look_at, render, view_of
 
 CFG = resolve_config(CONFIG, PRESETS, "ltc")

@@ -8,10 +8,10 @@ import pytest
 
 from pipelines.core.boxes3d import iou_3d
 from pipelines.io.config import resolve_config
+from pipelines.objects.boxes.boxes_config import CONFIG, PRESETS
 from pipelines.objects.boxes.faces import FACE_CORNERS, quarter_turn, turns_towards
 from pipelines.objects.boxes.observation import face_normals, observe
 from pipelines.objects.boxes.points import mask_points, object_part
-from pipelines.objects.config import CONFIG, PRESETS
 from tests.unit.objects_scene import look_at, mask_box, render, view_of
 
 BOX = (np.array([3.0, 0.0, 0.4]), np.array([0.6, 0.5, 0.8]), 0.3)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, SHARE, Param, Range
 from pipelines.io.frame_config import READ_CONFIG
-from pipelines.objects import config as shared
+from pipelines.objects.boxes import boxes_config as shared
 
 VOXEL_SIZE_RANGE_M = (0.02, 0.10)
 

@@ -23,7 +23,7 @@ from pipelines.io.tables.objects import OBJECTS
 from pipelines.io.tables.objects import STAGE_DIR as OBJECTS_DIR
 from pipelines.objects.artifacts import write_artifacts
 from pipelines.objects.backends import get_backend
-from pipelines.objects.config import BACKEND_BOXES
+from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
 from pipelines.objects.inputs import iter_inputs, load_detections
 from pipelines.objects.model import MapObject, read_objects
 
