@@ -69,10 +69,12 @@ def _rows(
     from eval.localize import load_prediction, load_truth, score
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
-    from pipelines.localize import build, query
+    from pipelines.localize import build_map_stage, query_stage
     from pipelines.localize.config import BUILD_CONFIG, QUERY_CONFIG
 
-    build.run(Scan.open(map_scan), tmp / "map", resolve_config(BUILD_CONFIG, overrides=map_sets), force=True)
+    build_map_stage.run(
+        Scan.open(map_scan), tmp / "map", resolve_config(BUILD_CONFIG, overrides=map_sets), force=True
+    )
     truth = load_truth(queries)
     q = Scan.open(queries)
     rows: dict[str, dict] = {}
@@ -87,7 +89,7 @@ def _rows(
                 f"adapt_keypoints={str(adapt).lower()}",
             ]
             out = tmp / name
-            query.run(tmp / "map", q, out, resolve_config(QUERY_CONFIG, overrides=sets), force=True)
+            query_stage.run(tmp / "map", q, out, resolve_config(QUERY_CONFIG, overrides=sets), force=True)
             rep = score(load_prediction(out), truth)[0]
             rows[name] = {k: rep[k] for k in KEYS} | {"match_time_share": rep["match_time_share"]}
     for det, adapt in variants:  # CoplaMatch's added time over the ratio matcher, per query

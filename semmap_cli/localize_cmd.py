@@ -81,12 +81,12 @@ def build_map(
     ui: Ui,
 ) -> None:
     from pipelines.io.scan_reader import Scan
-    from pipelines.localize import build  # OpenCV, Open3D and pycolmap load only when it runs
+    from pipelines.localize import build_map_stage  # OpenCV, Open3D and pycolmap load only when it runs
 
     flags = {"detector": detector}
     config = resolve_config(BUILD_CONFIG, BUILD_PRESETS, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
-    result = build.run(opened, map_root, config, ui.progress(), strict=strict, force=force)
+    result = build_map_stage.run(opened, map_root, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"localization map of {opened.meta.name}",
@@ -149,11 +149,13 @@ def query_cmd(
     ui: Ui,
 ) -> None:
     from pipelines.io.scan_reader import Scan
-    from pipelines.localize import query  # OpenCV and pycolmap load only when it runs
+    from pipelines.localize import query_stage  # OpenCV and pycolmap load only when it runs
 
     flags = {"detector": detector, "matcher": matcher, "adapt_keypoints": adapt_keypoints or None}
     config = resolve_config(QUERY_CONFIG, QUERY_PRESETS, preset, config_file, overrides, values=flags)
-    result = query.run(map_root, Scan.open(queries), out, config, ui.progress(), strict=strict, force=force)
+    result = query_stage.run(
+        map_root, Scan.open(queries), out, config, ui.progress(), strict=strict, force=force
+    )
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"localization of {queries}",

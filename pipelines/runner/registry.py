@@ -33,9 +33,8 @@ from pipelines.io.config import ConfigSpec, Param
 from pipelines.io.importers import IMPORTERS, import_stage
 from pipelines.io.inputs import Input, in_scan
 from pipelines.io.stage import StageResult
-from pipelines.localize import build as build_map_stage
+from pipelines.localize import build_map_stage, query_stage
 from pipelines.localize import config as localize_config
-from pipelines.localize import query as query_stage
 from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES

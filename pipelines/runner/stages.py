@@ -26,8 +26,7 @@ from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
 from pipelines.io.tables.floorplan import STAGE_DIR as FLOORPLAN
 from pipelines.io.tables.objects import STAGE_DIR as OBJECTS
-from pipelines.localize import build as build_map_stage
-from pipelines.localize import query as query_stage
+from pipelines.localize import build_map_stage, query_stage
 from pipelines.localize.mapdata import STAGE as LOCALIZE_MAP
 from pipelines.objects import objects_stage
 from pipelines.places import places_stage, plan_views_stage

@@ -22,7 +22,7 @@ from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
 from pipelines.io.tables.localize import MAP_JSON, POSES, QUERY_DIR, QUERY_STEPS
-from pipelines.localize.build import lift_keypoints, select_frames
+from pipelines.localize.build_map_stage import lift_keypoints, select_frames
 from pipelines.localize.features import (
     comparable,
     describe,
