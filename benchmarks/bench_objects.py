@@ -77,13 +77,13 @@ TARGET_FPS = 50.0
 
 def _synth(out: Path, preset: str, seed: int, overrides: list[str]) -> Path:
     from pipelines.io.config import resolve_config
-    from pipelines.synth import generate
+    from pipelines.synth import synth_stage
     from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
     from pipelines.synth.presets import SPEC
 
     if not out.exists():
         sets = [f"seed={seed}", 'detector="realistic"', 'poses="amcl-like"', *overrides]
-        generate.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets))
+        synth_stage.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets))
     return out
 
 
@@ -96,9 +96,9 @@ def _map(
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
     from pipelines.io.stage import SilentProgress
-    from pipelines.objects.config import CONFIG
-    from pipelines.objects.config import PRESETS as OBJECT_PRESETS
-    from pipelines.objects.stage import run
+    from pipelines.objects.boxes.boxes_config import CONFIG
+    from pipelines.objects.boxes.boxes_config import PRESETS as OBJECT_PRESETS
+    from pipelines.objects.objects_stage import run
 
     config = resolve_config(CONFIG, OBJECT_PRESETS, preset)
     result = run(
@@ -150,7 +150,7 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     from pipelines.io.tables.gt import TRAJECTORY
     from pipelines.io.tables.scan import FRAMES
     from pipelines.poses.config import CONFIG, PRESETS
-    from pipelines.poses.stage import run
+    from pipelines.poses.refine_poses_stage import run
 
     dst = scan.parent / f"{scan.name}-refined"
     t0 = time.perf_counter()
@@ -167,8 +167,8 @@ def _refined(scan: Path) -> tuple[Path, dict]:
 
 def _refined_detections(scan: Path) -> Path:
     """`semmap refine-detections SCAN SCAN-refdet` (kept when it exists, default preset): its OUT."""
-    from pipelines.detections.refine_config import CONFIG
-    from pipelines.detections.refine_stage import run
+    from pipelines.detections.refine_detections_config import CONFIG
+    from pipelines.detections.refine_detections_stage import run
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
 

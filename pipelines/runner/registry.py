@@ -21,26 +21,27 @@ from eval import localize as eval_localize
 from eval import objects as eval_objects
 from eval.places import HEADLINE as PLACES_HEADLINE
 from eval.report import EVAL_DIR
-from pipelines.detections import detect_config, detect_stage, refine_config, refine_stage
+from pipelines.detections import (
+    detect_config,
+    detect_stage,
+    refine_detections_config,
+    refine_detections_stage,
+)
 from pipelines.detections.runners import architectures
-from pipelines.floorplan import config as floorplan_config
-from pipelines.floorplan import stage as floorplan_stage
+from pipelines.floorplan import floorplan_config, floorplan_stage
 from pipelines.io.config import ConfigSpec, Param
-from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers import common as import_common
+from pipelines.io.importers import IMPORTERS, import_stage
 from pipelines.io.inputs import Input, in_scan
 from pipelines.io.stage import StageResult
-from pipelines.localize import build as build_map_stage
+from pipelines.localize import build_map_stage, query_stage
 from pipelines.localize import config as localize_config
-from pipelines.localize import query as query_stage
-from pipelines.objects import stage as objects_stage
+from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
-from pipelines.objects.config import BACKEND_BOXES
+from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
 from pipelines.places import config as places_config
-from pipelines.places import stage as places_stage
-from pipelines.places import views as plan_views_stage
+from pipelines.places import places_stage, plan_views_stage
 from pipelines.poses import config as poses_config
-from pipelines.poses import stage as poses_stage
+from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner import places_eval, stages
 from pipelines.runner.context import RunContext
 
@@ -137,8 +138,8 @@ STAGES: dict[str, StageDef] = {
             "SOURCE (a dataset folder) → scan/, the working scan of the stages after it",
             stages.run_import,
             lambda options: StageConfig(IMPORTERS[options["format"]].CONFIG),
-            import_common.INPUTS,
-            import_common.OUTPUTS,
+            import_stage.INPUTS,
+            import_stage.OUTPUTS,
             "scan",
             options={
                 "format": Param("", "the dataset format (semmap import FORMAT)", ("", *IMPORTERS)),
@@ -179,10 +180,10 @@ STAGES: dict[str, StageDef] = {
             "refine-detections",
             "spatio-temporal refinement of the scan's detections → detections/",
             stages.run_refine,
-            _static(refine_config.CONFIG, refine_config.PRESETS),
-            refine_stage.INPUTS,
-            refine_stage.OUTPUTS,
-            refine_stage.STAGE,
+            _static(refine_detections_config.CONFIG, refine_detections_config.PRESETS),
+            refine_detections_stage.INPUTS,
+            refine_detections_stage.OUTPUTS,
+            refine_detections_stage.STAGE,
         ),
         StageDef(
             "floorplan",
