@@ -11,16 +11,14 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.depth_normals import organized_normals
-from pipelines.errors import BadInputError
 from pipelines.io.inputs import DetectionsSource
+from pipelines.io.masks import read_mask
 from pipelines.io.scan_format import check_stored_paths
+from pipelines.io.tables.scan import DETECTIONS
 
 WALL_LABEL = "wall"
 
@@ -42,10 +40,9 @@ class WallMasks:
     def __init__(self, source: DetectionsSource):
         self.source = source
         table_path = source.table
-        try:
-            table = pq.read_table(table_path, columns=["frame", "label", "kind", "mask"])
-        except (OSError, pa.ArrowException, KeyError) as exc:
-            raise BadInputError(table_path, f"unreadable detections ({str(exc).splitlines()[0]})") from None
+        table = DETECTIONS.read(
+            table_path, ["frame", "label", "kind", "mask"], unreadable="unreadable detections"
+        )
         frames = table.column("frame").to_numpy(zero_copy_only=False)
         check_stored_paths(table_path, table, ["mask"])
         labels = np.asarray(table.column("label").to_pylist(), dtype=object)
@@ -67,16 +64,7 @@ class WallMasks:
         """Union of the frame's wall masks at the image size (all False when it has none)."""
         out = np.zeros(shape, bool)
         for rel in self.by_frame.get(frame, []):
-            path = self.source.mask_path(rel)
-            img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-            if img is None:
-                raise BadInputError(path, "missing or unreadable wall mask")
-            if img.shape != shape:
-                raise BadInputError(
-                    path,
-                    f"mask is {img.shape[1]}×{img.shape[0]}, the camera is {shape[1]}×{shape[0]}",
-                )
-            out |= img > 0
+            out |= read_mask(self.source.mask_path(rel), shape[1], shape[0]) > 0
         return out
 
 
