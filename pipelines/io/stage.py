@@ -1,7 +1,17 @@
-"""What every stage shares: its result object and the progress interface the CLI plugs into.
+"""What every stage shares: its call shape, its result object and the progress interface the CLI plugs into.
 
-A stage is `run(scan, out_dir, config, progress) -> StageResult`; the CLI passes a rich progress
-bar, the Python API a silent one by default.
+Every stage module (`<stage>_stage.py`) declares the artifact kinds it reads and writes (`INPUTS`,
+`OUTPUTS`: pipelines/io/inputs.py), an `Inputs` frozen dataclass holding what it reads, opened and typed
+(a `Scan`, a `DetectionsSource`, a stage folder's path; optional ones None), and one function:
+
+    run(inputs: Inputs, out_dir: Path, config: dict, progress: Progress | None = None, *,
+        strict: bool = False, force: bool = False) -> StageResult
+
+`out_dir` is the OUT the stage writes its folder (`STAGE`) into; for a stage whose output is a whole scan
+(synth, import, refine-poses) it is that scan folder. `strict` fails on the first broken frame instead of
+skipping it; `force` redoes an up-to-date run. The CLI passes a rich progress bar, the Python API a silent
+one by default; the commands and the runner's adapters (pipelines/runner/stages.py) only build `Inputs`,
+call `run` and render its result.
 """
 
 from __future__ import annotations
