@@ -69,7 +69,7 @@ def _pooled(runs: list[dict]) -> dict:
 
 def _simulation(work: Path) -> dict:
     from pipelines.io.config import resolve_config
-    from pipelines.places.config import SIM_CONFIG
+    from pipelines.places.places_config import SIM_CONFIG
     from pipelines.places.simulate import load_world, simulate
 
     config = resolve_config(SIM_CONFIG)
@@ -105,9 +105,9 @@ def _simulation(work: Path) -> dict:
 def _planning(work: Path) -> dict:
     from pipelines.io.config import resolve_config
     from pipelines.places.categorize import label_rows
-    from pipelines.places.config import SIM_CONFIG
     from pipelines.places.knowledge import knowledge_base
     from pipelines.places.path import resample
+    from pipelines.places.places_config import SIM_CONFIG
     from pipelines.places.schedule import run_schedule
     from pipelines.places.simulate import load_world
     from pipelines.places.viewmodel import ViewModel

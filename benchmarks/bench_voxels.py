@@ -194,9 +194,9 @@ def _speed(scan_dir: Path) -> dict:
 
     from pipelines.io.config import resolve_config
     from pipelines.objects.inputs import FrameView
-    from pipelines.objects.voxels.config import CONFIG, DEFAULT_PRESET
-    from pipelines.objects.voxels.config import PRESETS as VOX_PRESETS
     from pipelines.objects.voxels.mapper import VoxelMapper
+    from pipelines.objects.voxels.voxels_config import CONFIG, DEFAULT_PRESET
+    from pipelines.objects.voxels.voxels_config import PRESETS as VOX_PRESETS
 
     scan, frames = _frames(scan_dir)
     config = resolve_config(CONFIG, VOX_PRESETS, DEFAULT_PRESET)

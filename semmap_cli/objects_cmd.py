@@ -10,7 +10,7 @@ from pipelines.errors import ConfigError
 from pipelines.io.config import describe, resolve_config
 from pipelines.objects.boxes import boxes_config
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES, BACKEND_VOXELS
-from pipelines.objects.voxels import config as voxels_config
+from pipelines.objects.voxels import voxels_config
 from semmap_cli.options import (
     config_options,
     detections_option,

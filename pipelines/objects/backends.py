@@ -20,7 +20,7 @@ from pipelines.objects.boxes import boxes_config
 from pipelines.objects.boxes.mapper import BoxMapper
 from pipelines.objects.inputs import FrameDetections, FrameView
 from pipelines.objects.model import MapObject
-from pipelines.objects.voxels import config as voxels_config
+from pipelines.objects.voxels import voxels_config
 from pipelines.objects.voxels.artifacts import write_voxel_artifacts
 from pipelines.objects.voxels.mapper import VoxelMapper
 

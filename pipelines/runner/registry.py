@@ -38,8 +38,7 @@ from pipelines.localize import config as localize_config
 from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
-from pipelines.places import config as places_config
-from pipelines.places import places_stage, plan_views_stage
+from pipelines.places import places_config, places_stage, plan_views_stage
 from pipelines.poses import config as poses_config
 from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner import places_eval, stages

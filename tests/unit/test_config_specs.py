@@ -14,8 +14,8 @@ from pipelines.io.config import ConfigSpec, resolve_config
 from pipelines.io.frame_config import READ_CONFIG
 from pipelines.localize import config as localize_config
 from pipelines.objects.boxes import boxes_config as objects_config
-from pipelines.objects.voxels import config as voxels_config
-from pipelines.places import config as places_config
+from pipelines.objects.voxels import voxels_config
+from pipelines.places import places_config
 from pipelines.poses import config as poses_config
 
 # every stage that reads a scan's frames (Scan.iter_frames), with its presets

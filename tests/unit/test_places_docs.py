@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pipelines.places.config import SIM_CONFIG
+from pipelines.places.places_config import SIM_CONFIG
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "places.md"
 

@@ -12,7 +12,7 @@ from pipelines.io.config import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, SHARE, Par
 from pipelines.io.frame_config import READ_CONFIG
 
 BACKEND_BOXES = "boxes"
-BACKEND_VOXELS = "voxels"  # Voxeland; its keys: pipelines/objects/voxels/config.py
+BACKEND_VOXELS = "voxels"  # Voxeland; its keys: pipelines/objects/voxels/voxels_config.py
 
 CONFIG: dict[str, Param] = {
     "backend": Param(
