@@ -83,14 +83,14 @@ def _peak_rss_mb() -> float:
 
 def child_floorplan(scan: str, out: str, *sets: str) -> dict:
     """The stage on one scan: its counts, timings and this process's peak RSS."""
-    from pipelines.floorplan import CONFIG, run
+    from pipelines.floorplan import CONFIG, Inputs, run
     from pipelines.floorplan import PRESETS as FP_PRESETS
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
 
     config = resolve_config(CONFIG, FP_PRESETS, overrides=list(sets))
     base = _peak_rss_mb()
-    res = run(Scan.open(scan), Path(out), config, force=True)
+    res = run(Inputs(Scan.open(scan)), Path(out), config, force=True)
     return {
         "counts": res.counts,
         "timings_s": res.timings_s,

@@ -94,16 +94,18 @@ def _map(
     API: its manifest."""
     from pipelines.io.artifacts import read_manifest
     from pipelines.io.config import resolve_config
+    from pipelines.io.inputs import DetectionsSource
     from pipelines.io.scan_reader import Scan
     from pipelines.io.stage import SilentProgress
     from pipelines.objects.boxes.boxes_config import CONFIG
     from pipelines.objects.boxes.boxes_config import PRESETS as OBJECT_PRESETS
-    from pipelines.objects.objects_stage import run
+    from pipelines.objects.objects_stage import Inputs, floorplan_in, run
 
     config = resolve_config(CONFIG, OBJECT_PRESETS, preset)
-    result = run(
-        Scan.open(scan), out, config, SilentProgress(), detections=detections, map_dir=map_dir, force=True
-    )
+    opened = Scan.open(scan)
+    source = DetectionsSource.resolve(detections, opened.root)
+    inputs = Inputs(opened, source, floorplan_in(out), map_dir)
+    result = run(inputs, out, config, SilentProgress(), force=True)
     return read_manifest(result.out_dir) or {}
 
 

@@ -67,12 +67,12 @@ def _map(scan: Path, out: Path, method: str) -> dict:
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
     from pipelines.objects.backends import get_backend
-    from pipelines.objects.objects_stage import run
+    from pipelines.objects.objects_stage import Inputs, floorplan_in, run
 
     backend = get_backend("boxes" if method == "boxes" else "voxels")
     preset = backend.default_preset if method == "boxes" else method
     config = resolve_config(backend.config, backend.presets, preset)
-    result = run(Scan.open(scan), out, config, force=True)
+    result = run(Inputs(Scan.open(scan), floorplan=floorplan_in(out)), out, config, force=True)
     return read_manifest(result.out_dir) or {}
 
 

@@ -56,12 +56,14 @@ def floorplan(
     strict: bool,
     ui: Ui,
 ) -> None:
-    from pipelines.floorplan import CONFIG, PRESETS, run  # Sigma-FP loads only when it runs
+    from pipelines.floorplan import CONFIG, PRESETS, Inputs, run  # Sigma-FP loads only when it runs
+    from pipelines.io.inputs import DetectionsSource
     from pipelines.io.scan_reader import Scan
 
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
     opened = Scan.open(scan)
-    result = run(opened, out, config, ui.progress(), detections=detections, strict=strict, force=force)
+    inputs = Inputs(opened, DetectionsSource.resolve(detections, opened.root))
+    result = run(inputs, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"floor plan of {opened.meta.name}",

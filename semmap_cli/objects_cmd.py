@@ -103,9 +103,10 @@ def objects(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.inputs import DetectionsSource
     from pipelines.io.scan_reader import Scan
     from pipelines.objects.backends import get_backend
-    from pipelines.objects.objects_stage import run  # the mappers (Open3D) load only when it runs
+    from pipelines.objects.objects_stage import Inputs, floorplan_in, run  # the mappers load only here
 
     chosen = get_backend(backend)
     preset = preset or chosen.default_preset
@@ -117,16 +118,9 @@ def objects(
     flags = {**vlm, "backend": backend}
     config = resolve_config(chosen.config, chosen.presets, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
-    result = run(
-        opened,
-        out,
-        config,
-        ui.progress(),
-        detections=detections,
-        map_dir=map_dir,
-        strict=strict,
-        force=force,
-    )
+    source = DetectionsSource.resolve(detections, opened.root)
+    inputs = Inputs(opened, source, floorplan_in(out), map_dir)
+    result = run(inputs, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"object map of {opened.meta.name}",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -141,27 +142,35 @@ class FloorplanBuilder:
         return plan
 
 
+@dataclass(frozen=True)
+class Inputs:
+    """What the floor plan reads: the scan (depth, poses) and the detections whose `wall` masks pick the
+    wall pixels (OUT/detections of refine-detections; None: the scan's own)."""
+
+    scan: Scan
+    detections: DetectionsSource | None = None
+
+
 def run(
-    scan: Scan,
-    out_dir,
+    inputs: Inputs,
+    out_dir: Path,
     config: dict,
     progress: Progress | None = None,
     *,
-    detections: str | Path | DetectionsSource | None = None,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Build the floor plan of `scan` into OUT/floorplan/ (skipped when up to date unless `force`); wall
-    masks from `detections` (OUT/detections of refine-detections, or its OUT; default the scan's own)."""
+    """Build the floor plan of the scan into OUT/floorplan/ (skipped when up to date unless `force`)."""
     progress = progress or SilentProgress()
+    scan = inputs.scan
     if not scan.has_depth:
         raise BadInputError(
             scan.root / FRAMES_PARQUET, "the floor plan needs depth images (column depth is empty)"
         )
-    source = DetectionsSource.resolve(detections, scan.root)
-    inputs = list(dict.fromkeys([scan.root, source.root]))
+    source = inputs.detections or DetectionsSource.of_scan(scan.root)
+    read = list(dict.fromkeys([scan.root, source.root]))
     artifacts = {SCAN: scan.root, DETECTIONS: source.artifact()}
-    with StageOutput(out_dir, STAGE, config, inputs=inputs, artifacts=artifacts, force=force) as st:
+    with StageOutput(out_dir, STAGE, config, inputs=read, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         builder = FloorplanBuilder(scan, config, source)

@@ -1,11 +1,12 @@
 """The `objects` stage: an object instance map from detections (the scan's own, or refined ones of
-an upstream refine-detections), frames streamed, only the map kept; with `map_dir` (an earlier run's
-OUT or OUT/objects) the earlier map is loaded and updated (a second session: moved and removed objects
-are forgotten, new ones added)."""
+an upstream refine-detections), frames streamed, only the map kept; with a previous map (an earlier
+run's OUT/objects) the earlier map is loaded and updated (a second session: moved and removed objects
+are forgotten, new ones added); with a floor plan folder its walls are drawn under the top view."""
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,12 +30,30 @@ from pipelines.objects.model import MapObject, read_objects
 
 STAGE = OBJECTS_DIR
 FLOORPLAN_STAGE = floorplan.STAGE_DIR
-# thing detections (refined or the scan's own), the floor plan's walls when OUT/floorplan has them
+# thing detections (refined or the scan's own), the floor plan's walls (when OUT/floorplan has them)
 INPUTS = (Input(SCAN), DETECTIONS_INPUT, Input(FLOORPLAN_STAGE, optional=True))
 OUTPUTS = (STAGE,)
 
 
-def previous_map(map_dir: str | Path, n_entries: int) -> tuple[Path, list[MapObject]]:
+@dataclass(frozen=True)
+class Inputs:
+    """What the object map reads: the scan (depth, poses), its thing detections (OUT/detections of
+    refine-detections; None: the scan's own), the floor plan folder whose walls the top view draws (None:
+    none), and the previous map to update (an earlier run's OUT/objects or that OUT; None: a new map)."""
+
+    scan: Scan
+    detections: DetectionsSource | None = None
+    floorplan: Path | None = None
+    previous: Path | None = None
+
+
+def floorplan_in(out: Path) -> Path | None:
+    """OUT/floorplan when it holds a floor plan's walls (what `semmap objects` and the runner pass)."""
+    folder = Path(out) / FLOORPLAN_STAGE
+    return folder if floorplan.WALLS.path(folder).is_file() else None
+
+
+def previous_map(map_dir: Path, n_entries: int) -> tuple[Path, list[MapObject]]:
     """objects.parquet of an earlier run (OUT or OUT/objects) and its objects."""
     root = Path(map_dir)
     path = OBJECTS.path(root) if OBJECTS.path(root).is_file() else OBJECTS.path(root / STAGE)
@@ -42,41 +61,42 @@ def previous_map(map_dir: str | Path, n_entries: int) -> tuple[Path, list[MapObj
 
 
 def run(
-    scan: Scan,
-    out_root: str | Path,
+    inputs: Inputs,
+    out_dir: Path,
     config: dict,
     progress: Progress | None = None,
     *,
-    detections: str | Path | DetectionsSource | None = None,
-    map_dir: str | Path | None = None,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Build (or, with `map_dir`, update) the object map of `scan` into OUT/objects/ (skipped when up to
-    date unless `force`) from `detections` (OUT/detections of refine-detections, or its OUT; default
-    the scan's own)."""
+    """Build (or update the previous) object map of the scan into OUT/objects/ (skipped when up to date
+    unless `force`)."""
     progress = progress or SilentProgress()
+    scan = inputs.scan
     backend = get_backend(config.get("backend", BACKEND_BOXES))
     if not scan.has_depth:
         raise BadInputError(
             scan.root / FRAMES_PARQUET, "the object map needs depth images (column depth is empty)"
         )
-    source = DetectionsSource.resolve(detections, scan.root)
+    source = inputs.detections or DetectionsSource.of_scan(scan.root)
     dets = load_detections(scan, source)
     labels = list(scan.meta.labels)
-    inputs = list(dict.fromkeys([scan.root, source.root]))
+    read = list(dict.fromkeys([scan.root, source.root]))
     artifacts: dict[str, Path | None] = {SCAN: scan.root, DETECTIONS: source.table}
     previous: list[MapObject] = []
-    if map_dir is not None:
-        map_path, previous = previous_map(map_dir, len(labels) + 1)
-        inputs.append(map_path)
+    if inputs.previous is not None:
+        map_path, previous = previous_map(inputs.previous, len(labels) + 1)
+        read.append(map_path)
         artifacts["objects.previous"] = map_path.parent
-    walls = floorplan.WALLS.path(Path(out_root) / FLOORPLAN_STAGE)
-    if walls.is_file():
-        inputs.append(walls)
-        artifacts[FLOORPLAN_STAGE] = walls.parent
+    walls = None
+    if inputs.floorplan is not None:
+        walls = floorplan.WALLS.path(inputs.floorplan)
+        if not walls.is_file():
+            raise BadInputError(walls, "missing (the floor plan folder has no walls)")
+        read.append(walls)
+        artifacts[FLOORPLAN_STAGE] = inputs.floorplan
     session = max((o.session for o in previous), default=0) + 1
-    with StageOutput(out_root, STAGE, config, inputs=inputs, artifacts=artifacts, force=force) as st:
+    with StageOutput(out_dir, STAGE, config, inputs=read, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         mapper = backend.make_mapper(
@@ -101,7 +121,7 @@ def run(
         t = time.perf_counter()
         written = {o.instance for o in objects}
         links = mapper.resolved_links(written)
-        write_artifacts(st.dir, objects, labels, links, session, walls if walls.is_file() else None)
+        write_artifacts(st.dir, objects, labels, links, session, walls)
         if backend.write_extra is not None:
             backend.write_extra(mapper, st.dir, labels)
         timings["write"] = time.perf_counter() - t

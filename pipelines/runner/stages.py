@@ -20,7 +20,7 @@ from pipelines.floorplan import floorplan_stage
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import import_stage
 from pipelines.io.importers.common import ImportOptions
-from pipelines.io.inputs import DETECTIONS, SCAN
+from pipelines.io.inputs import DETECTIONS, SCAN, DetectionsSource
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
@@ -94,19 +94,17 @@ def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult
 def run_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The floor plan, its wall masks from the refined detections when the pipeline refines them."""
     scan = Scan.open(ctx.scan_root)
-    return floorplan_stage.run(
-        scan, ctx.root, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    inputs = floorplan_stage.Inputs(scan, DetectionsSource.resolve(ctx.upstream(DETECTIONS), scan.root))
+    return floorplan_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The object map of the refined detections when the pipeline refines them, else of the scan's own."""
+    """The object map of the refined detections when the pipeline refines them, else of the scan's own
+    (with the walls of OUT/floorplan when there, as `semmap objects`)."""
     scan = Scan.open(ctx.scan_root)
-    return objects_stage.run(
-        scan, ctx.root, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    source = DetectionsSource.resolve(ctx.upstream(DETECTIONS), scan.root)
+    inputs = objects_stage.Inputs(scan, source, objects_stage.floorplan_in(ctx.root))
+    return objects_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def _map_dir(ctx: RunContext, kind: str) -> Path:
