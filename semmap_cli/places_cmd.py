@@ -102,10 +102,10 @@ def categorize(
     force: bool,
     ui: Ui,
 ) -> None:
-    from pipelines.places import CONFIG, PRESETS, run
+    from pipelines.places import CONFIG, PRESETS, Inputs, run
 
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
-    result = run(map_dir, out, config, ui.progress(), places_file=places_file, force=force)
+    result = run(Inputs.of_map(map_dir, places_file), out, config, ui.progress(), force=force)
     c = result.counts
     rows = [("places", f"{c.get('places')} (from {c.get('places_source')})"), ("objects", c.get("objects"))]
     rows += [(f"place {pid}", cat) for pid, cat in (c.get("categories") or {}).items()]
@@ -142,6 +142,7 @@ Example:
     "--out", "out_file", type=click.Path(path_type=Path), help="Views table [MAP/views_POLICY.parquet]."
 )
 @config_options
+@force_option("the plan_views/ folder beside the views table")
 @command
 def plan_views_cmd(
     map_dir: Path,
@@ -155,10 +156,12 @@ def plan_views_cmd(
     out_file: Path | None,
     config_file: Path | None,
     overrides: tuple[str, ...],
+    force: bool,
     ui: Ui,
 ) -> None:
     from pipelines.io.tables.places import views
-    from pipelines.places import CONFIG, plan_views
+    from pipelines.places import CONFIG
+    from pipelines.places.plan_views_stage import Inputs, export_views, run
 
     flags = {
         "policy": policy,
@@ -169,8 +172,11 @@ def plan_views_cmd(
     }
     config = resolve_config(CONFIG, config_file=config_file, overrides=overrides, values=flags)
     out_file = out_file or views(policy).path(map_dir)
-    result = plan_views(map_dir, path_file, out_file, config, places_file=places_file)
-    summary = {**result.counts, "time_s": result.timings_s["total"]}
+    # the stage folder (its manifest: a rerun with the same inputs is skipped) goes beside the table
+    inputs = Inputs.of_map(map_dir, path_file, places_file)
+    result = run(inputs, out_file.parent, config, ui.progress(), force=force)
+    export_views(result.out_dir, policy, out_file)
+    summary = {"out": str(out_file), **result.counts, "time_s": result.timings_s["total"]}
     ui.table(
         f"{policy} pan schedule → {out_file}",
         [(k, summary[k]) for k in ("steps", "places", "mean_abs_pan_deg", "plan_ms_per_step", "time_s")],

@@ -60,17 +60,28 @@ def read_places_file(path: Path) -> Places:
     return Places(ids, polys, names)
 
 
+def finished(plan_dir: Path | None) -> Path | None:
+    """`plan_dir` when it holds a finished floor plan (its manifest), else None."""
+    return plan_dir if plan_dir is not None and (plan_dir / MANIFEST).is_file() else None
+
+
 def floorplan_dir(map_dir: Path) -> Path | None:
-    d = Path(map_dir) / floorplan.STAGE_DIR
-    return d if (d / MANIFEST).is_file() else None
+    """MAP/floorplan when it holds a finished floor plan, else None."""
+    return finished(Path(map_dir) / floorplan.STAGE_DIR)
 
 
-def read_rooms(map_dir: Path) -> Places | None:
-    """The floor plan's rooms as places, None when MAP has no floor plan or it found no room."""
-    d = floorplan_dir(map_dir)
-    if d is None:
+def objects_dir(map_dir: Path) -> Path:
+    """The objects folder of MAP: MAP/objects, or MAP itself when it holds objects.parquet."""
+    root = Path(map_dir)
+    return root if objects.OBJECTS.path(root).is_file() else root / objects.STAGE_DIR
+
+
+def read_rooms(plan_dir: Path | None) -> Places | None:
+    """The floor plan's rooms as places, None without a floor plan (or one that found no room)."""
+    plan_dir = finished(plan_dir)
+    if plan_dir is None:
         return None
-    t = floorplan.ROOMS.read(d, ["room", "polygon"])
+    t = floorplan.ROOMS.read(plan_dir, ["room", "polygon"])
     if t.num_rows == 0:
         return None
     polys = tuple(np.asarray(p, np.float64).reshape(-1, 2) for p in t["polygon"].to_pylist())
@@ -83,19 +94,19 @@ def whole_map(objects: MappedObjects) -> Places:
     return Places((1,), (np.asarray(hull.exterior.coords)[:-1],), ("map",))
 
 
-def read_walls(map_dir: Path) -> np.ndarray:
+def read_walls(plan_dir: Path | None) -> np.ndarray:
     """(S, 2, 2) wall centreline pieces of the floor plan with its doors cut out ((0, 2, 2) without one)."""
-    d = floorplan_dir(map_dir)
-    if d is None:
+    plan_dir = finished(plan_dir)
+    if plan_dir is None:
         return np.zeros((0, 2, 2))
-    pieces = [subtract_intervals(a, b, gaps) for a, b, gaps in floorplan.wall_segments(d)]
+    pieces = [subtract_intervals(a, b, gaps) for a, b, gaps in floorplan.wall_segments(plan_dir)]
     return np.concatenate(pieces) if pieces else np.zeros((0, 2, 2))
 
 
-def _labels_of(objects_dir: Path) -> list[str] | None:
+def _labels_of(folder: Path) -> list[str] | None:
     """The label set of the scan the objects were mapped from (via the stage's manifest inputs)."""
     try:
-        inputs = json.loads((objects_dir / MANIFEST).read_text()).get("inputs", [])
+        inputs = json.loads((folder / MANIFEST).read_text()).get("inputs", [])
     except (OSError, json.JSONDecodeError):
         return None
     for root in inputs:
@@ -106,15 +117,13 @@ def _labels_of(objects_dir: Path) -> list[str] | None:
     return None
 
 
-def read_objects(map_dir: Path) -> MappedObjects:
-    """Active objects of MAP/objects/objects.parquet (or MAP/objects.parquet)."""
-    root = Path(map_dir)
-    d = root if objects.OBJECTS.path(root).is_file() else root / objects.STAGE_DIR
-    path = objects.OBJECTS.path(d)
+def read_objects(folder: Path) -> MappedObjects:
+    """Active objects of an objects folder's objects.parquet."""
+    path = objects.OBJECTS.path(folder)
     columns = ["instance", "label", "probs", "score", "centre", "status"]
     t = objects.OBJECTS.read(path, columns)
     rows = [r for r in t.to_pylist() if r["status"] == objects.ACTIVE]
-    labels = _labels_of(d)
+    labels = _labels_of(folder)
     n = len(rows)
     centre = np.array([r["centre"] for r in rows], np.float64).reshape(n, 3)
     score = np.array([r["score"] for r in rows], np.float64)

@@ -8,6 +8,7 @@ run with BadInputError, strict or not. The progress ticks once per place categor
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,8 @@ from pipelines.places.categorize import label_rows, object_evidence, posterior
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
 from pipelines.places.mapio import (
+    floorplan_dir,
+    objects_dir,
     read_objects,
     read_places_file,
     read_rooms,
@@ -69,35 +72,48 @@ def categorize_places(
     return out
 
 
+@dataclass(frozen=True)
+class Inputs:
+    """What the places stage reads: the objects folder (MAP/objects), the floor plan folder (MAP/floorplan:
+    its rooms are the places unless `places_file` gives them, its walls are drawn; None: none), the
+    places file (JSON polygons; None: the floor plan's rooms, else the whole map as one place)."""
+
+    objects: Path
+    floorplan: Path | None = None
+    places_file: Path | None = None
+
+    @classmethod
+    def of_map(cls, map_dir: Path, places_file: Path | None = None) -> Inputs:
+        """The inputs of a MAP folder (`semmap places MAP`): its objects/ and, when finished, floorplan/."""
+        return cls(objects_dir(map_dir), floorplan_dir(map_dir), places_file)
+
+
 def run(
-    map_dir: str | Path,
-    out_root: str | Path,
+    inputs: Inputs,
+    out_dir: Path,
     config: dict,
     progress: Progress | None = None,
     *,
-    places_file: str | Path | None = None,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Categorize the places of MAP (its objects/ and, when there, floorplan/) into OUT/places/."""
-    map_dir = Path(map_dir)
-    objects = read_objects(map_dir)
-    objects_dir, plan_dir = map_dir / map_objects.STAGE_DIR, map_dir / floorplan.STAGE_DIR
-    plan = plan_dir if plan_dir.is_dir() else None
-    inputs = [objects_dir] + ([plan] if plan else [])
+    """Categorize the places of the mapped objects into OUT/places/."""
+    objects = read_objects(inputs.objects)
+    plan = inputs.floorplan
+    read = [inputs.objects] + ([plan] if plan else [])
     # the chain upstream: the objects folder's manifest names the detections it was built from
-    artifacts = {map_objects.STAGE_DIR: objects_dir, floorplan.STAGE_DIR: plan}
-    if places_file is not None:
-        places, source = read_places_file(Path(places_file)), "file"
-        inputs.append(Path(places_file))
+    artifacts = {map_objects.STAGE_DIR: inputs.objects, floorplan.STAGE_DIR: plan}
+    if inputs.places_file is not None:
+        places, source = read_places_file(inputs.places_file), "file"
+        read.append(inputs.places_file)
     else:
-        places, source = read_rooms(map_dir), "floorplan"
+        places, source = read_rooms(plan), "floorplan"
         if places is None:
             if not len(objects.label):
-                raise BadInputError(objects_dir, "no active objects and no rooms: nothing to categorize")
+                raise BadInputError(inputs.objects, "no active objects and no rooms: nothing to categorize")
             places, source = whole_map(objects), "whole map"
     record = {**config, "places_source": source}
-    with StageOutput(out_root, STAGE, record, inputs=inputs, artifacts=artifacts, force=force) as st:
+    with StageOutput(out_dir, STAGE, record, inputs=read, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         results = categorize_places(places, objects, config, progress)
@@ -108,7 +124,7 @@ def run(
             places,
             cats,
             results,
-            read_walls(map_dir),
+            read_walls(plan),
             objects.centre[:, :2],
             objects.label,
         )

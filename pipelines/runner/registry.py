@@ -221,7 +221,7 @@ STAGES: dict[str, StageDef] = {
             _static(places_config.CONFIG, places_config.PRESETS),  # its key `policy` picks the policy
             plan_views_stage.INPUTS,
             plan_views_stage.OUTPUTS,
-            "plan_views",
+            plan_views_stage.STAGE,
             options={
                 "path": Param("", "robot path table ('': the working scan's frames.parquet poses)"),
                 "places_file": PLACES_FILE,

@@ -120,30 +120,16 @@ def _option_path(value: str) -> Path | None:
 
 def run_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The places of the objects' MAP (its floor plan's rooms, or `places`) categorized → places/."""
-    places_file = _option_path(options["places_file"])
-    return places_stage.run(
-        _map_dir(ctx, OBJECTS), ctx.root, config, ctx.progress, places_file=places_file, strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    inputs = places_stage.Inputs.of_map(_map_dir(ctx, OBJECTS), _option_path(options["places_file"]))
+    return places_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """A pan schedule along `path` (default: the working scan's poses) → plan_views/views_POLICY.parquet."""
     path_file = _option_path(options["path"]) or ctx.scan_root / FRAMES_PARQUET
     places_file = _option_path(options["places_file"])
-    map_dir = _map_dir(ctx, FLOORPLAN)
-    inputs = [path_file, map_dir / FLOORPLAN] + [
-        p for p in (places_file, ctx.upstream(places_stage.STAGE)) if p
-    ]
-    with StageOutput(ctx.root, "plan_views", config, inputs=inputs, force=ctx.force) as st:
-        if not st.up_to_date:
-            out_file = st.dir / f"views_{config['policy']}.parquet"
-            result = plan_views_stage.plan_views(
-                map_dir, path_file, out_file, config, places_file=places_file
-            )
-            st.timings_s["plan"] = result.timings_s["total"]
-            st.counts.update({k: v for k, v in result.counts.items() if k != "out"})
-    return st.result
+    inputs = plan_views_stage.Inputs.of_map(_map_dir(ctx, FLOORPLAN), path_file, places_file)
+    return plan_views_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_build_map(ctx: RunContext, options: Options, config: Config) -> StageResult:

@@ -121,3 +121,29 @@ def test_places_of_the_floor_plan_rooms(home: Path, tmp_path: Path) -> None:
     semmap("places", "plan-views", root, "--path", home / "gt" / "trajectory.parquet", "--out", dst, "-q")
     views = pq.read_table(dst).to_pydict()
     assert {p for p in views["place"] if p is not None} <= {r["room"] for r in rooms}
+
+
+def test_plan_views_stage_owns_its_caching(home: Path, tmp_path: Path) -> None:
+    """plan_views_stage.run writes OUT/plan_views/ with a manifest: an unchanged rerun is skipped, `force`
+    or another policy redoes it (and replaces the folder: one policy's table at a time)."""
+    from pipelines.io.config import resolve_config
+    from pipelines.places import CONFIG
+    from pipelines.places.plan_views_stage import Inputs, run
+
+    root = truth_map(home, tmp_path / "map")
+    path, places = home / "gt" / "trajectory.parquet", home / "gt" / "places.json"
+    inputs = Inputs.of_map(root, path, places)
+    assert inputs.places is None  # MAP/places does not exist yet: nothing known
+    config = resolve_config(CONFIG, values={"policy": "fixed"})
+    first = run(inputs, tmp_path / "out", config)
+    stage_dir = tmp_path / "out" / "plan_views"
+    assert first.out_dir == stage_dir and not first.skipped
+    assert pq.read_table(stage_dir / "views_fixed.parquet").num_rows == first.counts["steps"]
+    manifest = json.loads((stage_dir / "manifest.json").read_text())
+    assert {str(path.absolute()), str(places.absolute())} <= set(manifest["inputs"])
+    again = run(inputs, tmp_path / "out", config)
+    assert again.skipped and again.counts == first.counts
+    assert not run(inputs, tmp_path / "out", config, force=True).skipped
+    other = run(inputs, tmp_path / "out", {**config, "policy": "rotating"})
+    assert not other.skipped
+    assert sorted(p.name for p in stage_dir.glob("views_*")) == ["views_rotating.parquet"]
