@@ -176,9 +176,10 @@ def plan_views_cmd(
     inputs = Inputs.of_map(map_dir, path_file, places_file)
     result = run(inputs, out_file.parent, config, ui.progress(), force=force)
     export_views(result.out_dir, policy, out_file)
-    summary = {"out": str(out_file), **result.counts, "time_s": result.timings_s["total"]}
+    c, skipped = result.counts, result.skipped
+    summary = {"out": str(out_file), **c, "time_s": result.timings_s["total"], "skipped": skipped}
     ui.table(
-        f"{policy} pan schedule → {out_file}",
+        f"{policy} pan schedule → {out_file}{' (up to date, skipped)' if skipped else ''}",
         [(k, summary[k]) for k in ("steps", "places", "mean_abs_pan_deg", "plan_ms_per_step", "time_s")],
     )
     ui.print_json(summary)
