@@ -24,7 +24,7 @@ from pipelines.io.tables.places import PLACES, STAGE_DIR, views
 from pipelines.places.artifacts import write_views
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
-from pipelines.places.mapio import read_places_file, read_rooms, read_walls
+from pipelines.places.mapio import finished, read_places_file, read_rooms, read_walls
 from pipelines.places.path import load_path
 from pipelines.places.schedule import run_schedule
 from pipelines.places.viewmodel import ViewModel
@@ -88,7 +88,8 @@ def run(
         raise BadInputError(inputs.floorplan, "no rooms to plan for (run semmap floorplan, or give --places)")
     path = load_path(inputs.path, config["step_s"])
     read = [inputs.path, inputs.floorplan] + [p for p in (inputs.places_file, inputs.places) if p]
-    with StageOutput(out_dir, STAGE, config, inputs=read, force=force) as st:
+    artifacts = {floorplan.STAGE_DIR: finished(inputs.floorplan), STAGE_DIR: inputs.places}
+    with StageOutput(out_dir, STAGE, config, inputs=read, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         categories = list(config["categories"])

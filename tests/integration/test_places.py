@@ -121,6 +121,8 @@ def test_places_of_the_floor_plan_rooms(home: Path, tmp_path: Path) -> None:
     semmap("places", "plan-views", root, "--path", home / "gt" / "trajectory.parquet", "--out", dst, "-q")
     views = pq.read_table(dst).to_pydict()
     assert {p for p in views["place"] if p is not None} <= {r["room"] for r in rooms}
+    artifacts = json.loads((tmp_path / "plan_views" / "manifest.json").read_text())["artifacts"]
+    assert artifacts == {kind: str((root / kind).absolute()) for kind in ("floorplan", "places")}
 
 
 def test_plan_views_stage_owns_its_caching(home: Path, tmp_path: Path) -> None:
@@ -141,6 +143,7 @@ def test_plan_views_stage_owns_its_caching(home: Path, tmp_path: Path) -> None:
     assert pq.read_table(stage_dir / "views_fixed.parquet").num_rows == first.counts["steps"]
     manifest = json.loads((stage_dir / "manifest.json").read_text())
     assert {str(path.absolute()), str(places.absolute())} <= set(manifest["inputs"])
+    assert manifest["artifacts"] == {"floorplan": None, "places": None}  # MAP has neither
     again = run(inputs, tmp_path / "out", config)
     assert again.skipped and again.counts == first.counts
     assert not run(inputs, tmp_path / "out", config, force=True).skipped
