@@ -50,10 +50,21 @@ def _fmt(v: Any) -> str:
     return "—" if v is None else str(v)
 
 
+def registry_stage(entry: str) -> str | None:
+    """The registry stage a history's entry name runs: the stage itself, or for a further entry named
+    after it (`eval-objects-voxels` of `eval-objects`: pipeline_file.py) the longest stage name it
+    extends with `-`; None when no stage fits (the history does not record an entry's `stage = …`)."""
+    if entry in STAGES:
+        return entry
+    found = [name for name in STAGES if entry.startswith(f"{name}-")]
+    return max(found, key=len) if found else None
+
+
 def headline(stage: str, metrics: list[str]) -> list[str]:
-    """The metrics of `stage` a report tabulates and plots: its registry headline keys where it has
-    them, else every judged metric."""
-    keys = STAGES[stage].headline if stage in STAGES else ()
+    """The metrics of `stage` (a pipeline entry) a report tabulates and plots: its registry stage's
+    headline keys where it has them, else every judged metric."""
+    found = registry_stage(stage)
+    keys = STAGES[found].headline if found is not None else ()
     return [m for m in keys if m in metrics] if keys else [m for m in metrics if direction(m) != 0]
 
 

@@ -198,3 +198,22 @@ def test_html_report_renders_in_headless_chromium_with_its_plots(history: Path, 
     assert coloured.mean() > 0.01, coloured.mean()
     blue = np.abs(hsv[..., 0].astype(int) - 102) < 6  # matplotlib's tab:blue bars (hue ≈ 102 of 180)
     assert (coloured & blue).mean() > 0.005
+
+
+def test_a_further_entry_of_an_evaluation_shows_that_evaluations_headline(tmp_path: Path) -> None:
+    """`eval-objects-voxels` (a second entry of eval-objects, example_data/pipeline_full.toml) gets the
+    same columns as eval-objects: its headline keys, not every metric of its report."""
+    from eval.objects import HEADLINE_KEYS as OBJECT_KEYS
+
+    r = ScanRun("home3", "/scans/home3", "/out/home3", time_s=1.0)
+    extra = [("counts.map", 7.0), ("per_class.chair.ap_25", 0.4), ("fragment_rate", 0.1)]
+    for entry in ("eval-objects", "eval-objects-voxels"):
+        r.metrics += [(entry, key, 0.5, "fp") for key in OBJECT_KEYS]
+        r.metrics += [(entry, key, value, "fp") for key, value in extra if key not in OBJECT_KEYS]
+    path = tmp_path / "history.parquet"
+    pq.write_table(run_rows("run0", datetime(2026, 3, 1, 2, 0, tzinfo=UTC), "abc123", [r]), path)
+    assert report(path, tmp_path / "report")[0] == 0
+    md = (tmp_path / "report" / "report.md").read_text()
+    header = "| scan | " + " | ".join(OBJECT_KEYS) + " |"
+    for entry in ("eval-objects", "eval-objects-voxels"):
+        assert f"## {entry}\n\n{header}\n" in md
