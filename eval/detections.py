@@ -18,6 +18,9 @@
   so a flip to a wrong label counts. Without truth, the PRED's `track` column. For a refine output,
   `label_flip_rate_source` takes the input scan's labels (via `source_det`) along the same tracks.
 - `time_per_frame_s`: the refine manifest's `timings_s.per_frame`, or scan.json `detections.time_per_frame_s`.
+- Per-item matches (matches.parquet, `match_rows`): each scored detection that names a class — `tp` or
+  `ignored` with its truth view and box IoU, `fp` without — and each regular truth view no true positive
+  took (`fn`); its rows are the report's TP, FP and FN counts.
 
 Metrics that cannot be computed are None (null in report.json), never a made-up value (eval/metrics.py).
 """
@@ -33,7 +36,7 @@ import pyarrow as pa
 
 from eval.metrics import average_precision, greedy_match, mean_entropy, prf
 from eval.report import Report, default_out
-from pipelines.core.boxes2d import box_iou
+from pipelines.core.boxes2d import box_iou, paired_box_iou
 from pipelines.errors import BadInputError
 from pipelines.io.artifacts import MANIFEST, read_manifest
 from pipelines.io.config import Param, resolve_config
@@ -43,6 +46,7 @@ from pipelines.io.parquet import read_table
 from pipelines.io.scan_format import DETECTIONS_PARQUET, FRAMES_PARQUET, SCAN_JSON
 from pipelines.io.scan_reader import Scan
 from pipelines.io.tables import gt as gt_files
+from pipelines.io.tables.reports import MATCHES
 from pipelines.io.tables.scan import REFINE_DIR
 
 TASK = "detections"
@@ -273,8 +277,45 @@ def _check_frames(pred: Prediction, truth: Scan) -> None:
 # --- the report ----------------------------------------------------------------------------------------
 
 
+def match_rows(
+    dets: Detections,
+    truth: Truth,
+    labels: list[str],
+    hit: np.ndarray,
+    outcome: dict[str, np.ndarray],
+    regular: np.ndarray,
+) -> pa.Table:
+    """The per-item matches (reports.MATCHES): the detections of each `outcome` mask (tp, ignored, fp),
+    with the truth row `hit` gives (−1 none) and the pair's box IoU, then the regular truth views that no
+    true positive took (fn); `element` is the class, `pred` the detection's `det`, `truth` the instance."""
+    rows = np.concatenate([np.flatnonzero(m) for m in outcome.values()]).astype(np.int64)
+    kind = np.concatenate([np.full(int(m.sum()), k, object) for k, m in outcome.items()])
+    took = hit[rows]
+    paired = np.flatnonzero(took >= 0)
+    iou = paired_box_iou(dets.box[rows[paired]], truth.box[took[paired]])
+    pair_truth, pair_iou = [None] * len(rows), [None] * len(rows)
+    for k, j, v in zip(paired.tolist(), took[paired].tolist(), iou.tolist(), strict=True):
+        pair_truth[k], pair_iou[k] = int(truth.instance[j]), v
+    missed = regular.copy()
+    missed[hit[outcome["tp"]]] = False
+    miss = np.flatnonzero(missed)
+    names = np.asarray(labels, object)
+    none = [None] * len(miss)
+    return MATCHES.table({
+        "element": [*names[dets.label_index[rows]], *names[truth.label_index[miss]]],
+        "frame": [*dets.frame[rows].tolist(), *truth.frame[miss].tolist()],
+        "pred": [*dets.det[rows].tolist(), *none],
+        "truth": [*pair_truth, *truth.instance[miss].tolist()],
+        "score": [*dets.score[rows].astype(float).tolist(), *none],
+        "iou": [*pair_iou, *none],
+        "distance_m": [None] * (len(rows) + len(miss)),
+        "outcome": [*kind, *["fn"] * len(miss)],
+    })  # fmt: skip
+
+
 def score(dets: Detections, truth: Truth | None, labels: list[str], config: dict[str, Any]) -> dict:
-    """The truth-based metrics of thing detections: all None (and no per-class rows) without truth."""
+    """The truth-based metrics of thing detections: all None (and no per-class rows, no `matches`)
+    without truth; `matches` is the per-item table (match_rows)."""
     k = len(labels)
     scored = dets.score >= config["score_min"]
     named = (dets.label_index >= 0) & (dets.label_index < k)  # `other` names no class of the set
@@ -282,6 +323,7 @@ def score(dets: Detections, truth: Truth | None, labels: list[str], config: dict
     report["per_class"] = {}
     report["counts"] = {}
     report["truth_flips"] = None
+    report["matches"] = None
     if truth is None:
         return report
     inset = truth.label_index >= 0
@@ -338,6 +380,8 @@ def score(dets: Detections, truth: Truth | None, labels: list[str], config: dict
     report["ap_50"] = float(np.mean(aps)) if aps else None
     report["mean_entropy"] = mean_entropy(dets.probs[tp & scored])
     report["per_class"] = per_class
+    outcome = {"tp": tp & scored, "ignored": ignored & scored, "fp": fp & scored}
+    report["matches"] = match_rows(dets, truth, labels, hit, outcome, regular)
     report["counts"] = {
         "tp": n_tp,
         "fp": n_fp,
@@ -412,6 +456,7 @@ def evaluate(pred: Path, gt_scan: Path, config: dict | None = None) -> Report:
     base = score(dets, truth, truth_scan.meta.labels, cfg)
     tracks = track_flips(prediction, cfg["score_min"])
     truth_flips = base.pop("truth_flips")
+    matches = base.pop("matches")
     scored = dets.score >= cfg["score_min"]
     report = {
         **{k: base[k] for k in ("precision", "recall", "f1", "ap_50", "mean_entropy")},
@@ -446,6 +491,7 @@ def evaluate(pred: Path, gt_scan: Path, config: dict | None = None) -> Report:
         headline=HEADLINE_KEYS,
         out=default_out(folder if prediction.kind == "scan" else folder.parent, TASK),
         tables=("per_class",),
+        match_table=matches,
         notes=f"Detections `{prediction.path}` against the truth of `{truth_scan.root}`.",
         read=tuple(p for p in read if p.is_file()),
     )

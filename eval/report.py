@@ -1,5 +1,6 @@
 """One evaluation shape: every `semmap eval` task's `evaluate(pred, gt, config)` returns a Report, and
-`write(report, out)` puts report.json, report.md and the pictures into PRED/eval/TASK/ all or nothing.
+`write(report, out)` puts report.json, report.md, the per-item matches (matches.parquet) and the pictures
+into PRED/eval/TASK/ all or nothing.
 
 report.json is `Report.to_json()`: the metrics (nested, stable keys read by cron jobs and dashboards)
 with NaN and infinities as null; a metric with nothing to measure is None (eval/metrics.py), shown as
@@ -14,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pyarrow as pa
 from matplotlib.figure import Figure
 
 from pipelines.draw import save
@@ -29,9 +31,11 @@ class Report:
 
     `metrics` is the whole report.json body in its order; `tables` names its top-level keys that map row
     names to rows of columns (a per-class table: report.md draws them apart); `headline` the dotted keys a
-    summary table shows; `matches` the per-item outcomes (for pictures and the Python API, not written);
-    `figures` the pictures, drawn only by `write` (name → a function making the figure); `read` the files
-    and folders it read; `out` where the report goes by default (PRED/eval/TASK, `default_out`).
+    summary table shows; `match_table` the per-item matches (one row per prediction↔truth pair and per
+    unmatched item, `reports.MATCHES`), written as matches.parquet; `matches` further per-item outcomes
+    for pictures and the Python API (not written); `figures` the pictures, drawn only by `write` (name →
+    a function making the figure); `read` the files and folders it read; `out` where the report goes by
+    default (PRED/eval/TASK, `default_out`).
     """
 
     task: str
@@ -39,6 +43,7 @@ class Report:
     headline: tuple[str, ...]
     out: Path
     tables: tuple[str, ...] = ()
+    match_table: pa.Table | None = None
     matches: Mapping[str, Any] = field(default_factory=dict)
     figures: Mapping[str, Callable[[], Figure]] = field(default_factory=dict)
     notes: str = ""
@@ -97,8 +102,9 @@ def _table(name: str, rows: Mapping[str, Mapping[str, Any]]) -> list[str]:
 
 
 def write(report: Report, out: Path | None = None) -> dict[str, Any]:
-    """Write report.json, report.md (a key/value table, then each of `report.tables`) and one PNG per
-    figure into `out` (default `report.out`), all or nothing; returns the report as written."""
+    """Write report.json, report.md (a key/value table, then each of `report.tables`), matches.parquet
+    (when the report has a `match_table`) and one PNG per figure into `out` (default `report.out`), all
+    or nothing; returns the report as written."""
     clean = report.to_json()
     lines = [f"# {report.task} evaluation", ""]
     if report.notes:
@@ -108,11 +114,15 @@ def write(report: Report, out: Path | None = None) -> dict[str, Any]:
     lines += [f"| `{k}` | {_fmt(v)} |" for k, v in flatten(body)]
     for name in report.tables:
         lines += _table(name, clean.get(name) or {})
+    if report.match_table is not None:
+        lines += ["", f"Per-item matches ({report.match_table.num_rows}): `{reports.MATCHES.name}`."]
     for name in report.figures:
         lines += ["", f"![{name}]({name}.png)"]
     with atomic_directory(out or report.out, overwrite=True) as tmp:
         reports.REPORT_JSON.write(clean, tmp)
         reports.REPORT_MD.path(tmp).write_text("\n".join(lines) + "\n")
+        if report.match_table is not None:
+            reports.MATCHES.write(report.match_table, tmp)
         for name, draw in report.figures.items():
             save(draw(), tmp / f"{name}.png", dpi=110)
     return clean

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from shapely.geometry import box as shapely_box
 
-from pipelines.core.boxes2d import box_iou
+from pipelines.core.boxes2d import box_iou, paired_box_iou
 
 
 def test_box_iou_closed_forms() -> None:
@@ -41,3 +41,11 @@ def test_box_iou_matches_polygon_areas() -> None:
     assert (ref > 0).any() and (ref == 0).any()
     np.testing.assert_allclose(box_iou(a, b), ref, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(box_iou(b, a), ref.T, rtol=1e-12, atol=1e-15)  # symmetric
+
+
+def test_paired_box_iou_is_the_diagonal_of_box_iou() -> None:
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 50, (20, 2))
+    a = np.hstack([xy, xy + rng.uniform(-5, 20, (20, 2))])  # some inverted boxes among them
+    b = np.hstack([xy + 3, xy + rng.uniform(1, 20, (20, 2))])
+    np.testing.assert_array_equal(paired_box_iou(a, b), np.diagonal(box_iou(a, b)))

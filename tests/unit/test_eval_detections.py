@@ -204,3 +204,43 @@ def test_empty_detections_or_truth() -> None:
     nothing = score(_dets([(0, 0, 0.9, A)]), _truth([]), LABELS, CFG)
     assert (nothing["precision"], nothing["recall"], nothing["ap_50"]) == (0.0, None, None)
     assert nothing["per_class"]["chair"]["fp"] == 1
+
+
+def test_the_matches_table_lists_every_pair_and_the_unmatched_as_the_counts_say() -> None:
+    D = [60, 0, 70, 10]
+    truth = _truth(
+        [
+            (0, 1, 0, A, False),  # a chair, found
+            (0, 2, 1, B, False),  # a table, found by the table detection (the chair one is wrong)
+            (0, 3, 2, C, False),  # a tv, only detected below score_min: missed
+            (0, 4, 0, D, True),  # a tiny chair: ignore region
+            (1, 2, 1, A, False),  # the table in frame 1, not detected: missed
+        ]
+    )
+    dets = _dets(
+        [
+            (0, 0, 0.9, A),  # tp, IoU 1
+            (0, 0, 0.8, B),  # chair on the table: fp
+            (0, 1, 0.7, _shift(B, 2)),  # tp, IoU 8/12
+            (0, 0, 0.6, _shift(D, 1)),  # on the ignore region, IoU 9/11
+            (0, 2, 0.2, C),  # below score_min: not judged
+            (0, 3, 0.9, C),  # `other`: not scored
+        ]
+    )
+    r = score(dets, truth, LABELS, CFG)
+    rows = sorted(r["matches"].to_pylist(), key=lambda m: (m["outcome"], m["frame"], m["pred"] or 0))
+    assert [(m["outcome"], m["element"], m["frame"], m["pred"], m["truth"]) for m in rows] == [
+        ("fn", "tv", 0, None, 3),
+        ("fn", "table", 1, None, 2),
+        ("fp", "chair", 0, 1, None),
+        ("ignored", "chair", 0, 3, 4),
+        ("tp", "chair", 0, 0, 1),
+        ("tp", "table", 0, 2, 2),
+    ]
+    assert [m["iou"] for m in rows] == pytest.approx([None, None, None, 9 / 11, 1.0, 8 / 12])
+    assert [m["score"] for m in rows] == pytest.approx([None, None, 0.8, 0.6, 0.9, 0.7])
+    outcomes = [m["outcome"] for m in rows]
+    c = r["counts"]
+    assert (c["tp"], c["fp"], c["fn"], c["ignored_detections"]) == (2, 1, 2, 1)
+    assert [outcomes.count(k) for k in ("tp", "fp", "fn", "ignored")] == [c["tp"], c["fp"], c["fn"], 1]
+    assert score(dets, None, LABELS, CFG)["matches"] is None

@@ -119,6 +119,7 @@ DOCS = {  # family → the pages documenting its tables
     "objects": ("artifacts.md",),
     "places": ("artifacts.md",),
     "localize": ("artifacts.md",),
+    "reports": ("artifacts.md",),
     "scan": ("scan-format.md", "detections-format.md"),
     "gt": ("ground-truth.md", "detections-format.md"),
 }
