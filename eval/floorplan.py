@@ -11,6 +11,9 @@
   errors of matched walls, and the mean NEES of the walls' (φ, d) face estimates against the true face
   (χ²₂: expected 2).
 
+Per-item matches (matches.parquet, `match_rows`): each matched pair of walls, doors, windows and rooms
+with its IoU and distance, and the unmatched predictions (`fp`) and truths (`fn`) of each element.
+
 A metric with nothing to measure is None (eval/metrics.py): precision without predicted elements, recall
 without true ones, F1 when either is None, `iou_mean` without matches, the wall errors without matches.
 """
@@ -18,11 +21,13 @@ without true ones, F1 when either is None, `iou_mean` without matches, the wall 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import pyarrow.parquet as pq
+import pyarrow as pa
 from matplotlib.figure import Figure
 from scipy.optimize import linear_sum_assignment
 from shapely.geometry import Polygon
@@ -34,8 +39,10 @@ from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
 from pipelines.io.inputs import SCAN, Input
+from pipelines.io.tables import Table
 from pipelines.io.tables import floorplan as plan_files
 from pipelines.io.tables import gt as gt_files
+from pipelines.io.tables.reports import MATCHES
 
 MAX_ANGLE_DEG = 5.0
 MAX_DIST_M = 0.2
@@ -126,13 +133,19 @@ def load_ground_truth(scan: Path) -> Plan:
     return Plan(walls, openings, rooms)
 
 
-def _read(path: Path, columns: list[str]) -> dict:
-    try:
-        return pq.read_table(path, columns=columns).to_pydict()
-    except FileNotFoundError:
-        raise BadInputError(path, "missing (is PRED a `semmap floorplan` output folder?)") from None
-    except Exception as exc:  # pyarrow raises several types for broken or foreign files
-        raise BadInputError(path, f"unreadable floor plan table ({str(exc).splitlines()[0]})") from None
+def _read(table: Table, folder: Path, columns: list[str]) -> dict:
+    """`columns` of a floor plan table of `folder`, through its contract (the one error shape: a line
+    naming the file, exit 2, for a missing or unreadable file, missing columns or wrong types)."""
+    return (
+        table.read(
+            folder,
+            columns,
+            missing="missing (is PRED a `semmap floorplan` output folder?)",
+            unreadable="unreadable floor plan table",
+        )
+        .select(columns)
+        .to_pydict()
+    )
 
 
 def prediction_dir(pred: Path) -> Path:
@@ -145,7 +158,8 @@ def load_prediction(pred: Path) -> Plan:
     """walls/openings/rooms.parquet of a floorplan stage folder (PRED or PRED/floorplan)."""
     d = prediction_dir(pred)
     w = _read(
-        plan_files.WALLS.path(d),
+        plan_files.WALLS,
+        d,
         ["start", "end", "z_min", "z_max", "thickness_m", "thickness_observed", "pps", "pps_cov"],
     )
     walls = [
@@ -161,15 +175,21 @@ def load_prediction(pred: Path) -> Plan:
         )
         for s, e, z0, z1, t, ob, p, c in zip(*w.values(), strict=True)
     ]
-    o = _read(plan_files.OPENINGS.path(d), ["start", "end", "z_min", "z_max", "kind"])
+    o = _read(plan_files.OPENINGS, d, ["start", "end", "z_min", "z_max", "kind"])
     openings = [
         Quad(np.asarray(s), np.asarray(e), z0, z1, k) for s, e, z0, z1, k in zip(*o.values(), strict=True)
     ]
-    r = _read(plan_files.ROOMS.path(d), ["polygon"])
+    r = _read(plan_files.ROOMS, d, ["polygon"])
     return Plan(walls, openings, [np.asarray(p, float) for p in r["polygon"]])
 
 
 # --- quads ---------------------------------------------------------------------------------------------
+
+
+def quad_distance(p: Quad, g: Quad) -> float:
+    """Distance (m) of p's midpoint from g's line: the matching distance of two quads."""
+    mid = 0.5 * (p.start + p.end) - g.start
+    return float(abs(mid[0] * g.direction[1] - mid[1] * g.direction[0]))
 
 
 def quad_eligible(
@@ -179,8 +199,7 @@ def quad_eligible(
     cross = abs(p.direction[0] * g.direction[1] - p.direction[1] * g.direction[0])
     if cross > np.sin(np.radians(max_angle_deg)):
         return False
-    mid = 0.5 * (p.start + p.end) - g.start
-    return abs(mid[0] * g.direction[1] - mid[1] * g.direction[0]) <= max_dist_m
+    return quad_distance(p, g) <= max_dist_m
 
 
 def quad_iou(p: Quad, g: Quad) -> float:
@@ -248,7 +267,7 @@ def room_metrics(
     corner_dist_m: float = CORNER_DIST_M,
     corner_angle_deg: float = CORNER_ANGLE_DEG,
 ) -> dict:
-    """Room, corner and angle precision/recall/F1 (module docstring)."""
+    """Room, corner and angle precision/recall/F1 (module docstring), and the (pred, gt, IoU) room matches."""
     P = [Polygon(p).buffer(0) for p in pred]
     G = [Polygon(g).buffer(0) for g in gt]
     iou = np.zeros((len(P), len(G)))
@@ -279,7 +298,7 @@ def room_metrics(
         "rooms": rooms,
         "corners": {"n_pred": n_pc, "n_gt": n_gc, **counts_prf(corner_tp, n_pc, n_gc)},
         "angles": counts_prf(angle_tp, n_pc, n_gc),
-    }
+    }, [(i, j, float(iou[i, j])) for i, j in matches]
 
 
 # --- walls: thickness, pose errors, calibration ------------------------------------------------------
@@ -323,22 +342,57 @@ def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, 
     }
 
 
-def score(pred: Plan, gt: Plan, config: dict) -> dict:
-    """The metrics of a predicted plan against the true one (keys documented in docs/floorplan.md);
-    `config`: the resolved keys of CONFIG."""
+def match_rows(
+    element: str,
+    ids: tuple[list[int], list[int]],
+    items: tuple[list, list],
+    matches: list[tuple[int, int, float]],
+    distance: Callable[[Any, Any], float],
+) -> list[dict]:
+    """The matches.parquet rows (reports.MATCHES) of one element: each matched (pred, gt, IoU) pair of
+    `items` as `matched` with its IoU and `distance`, then the unmatched predictions (`fp`) and truths
+    (`fn`); `ids` are the items' rows in PRED's table and their order in gt/floorplan.json."""
+    (pred_ids, gt_ids), (pred, gt) = ids, items
+    blank = {**dict.fromkeys(MATCHES.schema.names), "element": element}
+    rows = [
+        {**blank, "pred": pred_ids[i], "truth": gt_ids[j], "iou": iou, "distance_m": distance(pred[i], gt[j]),
+         "outcome": "matched"}
+        for i, j, iou in matches
+    ]  # fmt: skip
+    taken_p, taken_g = {m[0] for m in matches}, {m[1] for m in matches}
+    rows += [{**blank, "pred": p, "outcome": "fp"} for i, p in enumerate(pred_ids) if i not in taken_p]
+    rows += [{**blank, "truth": g, "outcome": "fn"} for j, g in enumerate(gt_ids) if j not in taken_g]
+    return rows
+
+
+def centroid_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance (m) between the centroids of two room polygons: the matching distance of rooms."""
+    ca, cb = Polygon(a).buffer(0).centroid, Polygon(b).buffer(0).centroid
+    return float(np.hypot(ca.x - cb.x, ca.y - cb.y))
+
+
+def score(pred: Plan, gt: Plan, config: dict) -> tuple[dict, pa.Table]:
+    """The metrics of a predicted plan against the true one (keys documented in docs/floorplan.md) and
+    the per-item matches (match_rows); `config`: the resolved keys of CONFIG."""
     c = config
     quads = {"max_angle_deg": c["max_angle_deg"], "max_dist_m": c["max_dist_m"]}
     walls, matches = quad_metrics(pred.walls, gt.walls, **quads)
     report: dict = {"walls": walls}
+    every = (list(range(len(pred.walls))), list(range(len(gt.walls))))
+    rows = match_rows("wall", every, (pred.walls, gt.walls), matches, quad_distance)
     for kind in ("door", "window"):
-        report[f"{kind}s"] = quad_metrics(
-            [o for o in pred.openings if o.kind == kind], [o for o in gt.openings if o.kind == kind], **quads
-        )[0]
-    report.update(
-        room_metrics(pred.rooms, gt.rooms, c["room_iou"], c["corner_dist_m"], c["corner_angle_deg"])
+        ids = tuple([i for i, o in enumerate(plan.openings) if o.kind == kind] for plan in (pred, gt))
+        items = ([pred.openings[i] for i in ids[0]], [gt.openings[j] for j in ids[1]])
+        report[f"{kind}s"], found = quad_metrics(*items, **quads)
+        rows += match_rows(kind, ids, items, found, quad_distance)
+    rooms, room_matches = room_metrics(
+        pred.rooms, gt.rooms, c["room_iou"], c["corner_dist_m"], c["corner_angle_deg"]
     )
+    report.update(rooms)
+    every = (list(range(len(pred.rooms))), list(range(len(gt.rooms))))
+    rows += match_rows("room", every, (pred.rooms, gt.rooms), room_matches, centroid_distance)
     report.update(wall_errors(pred.walls, gt.walls, [m for m in matches if m[2] >= IOU_THRESHOLDS[0]]))
-    return report
+    return report, MATCHES.table(rows)
 
 
 def evaluate(pred: Path, gt: Path, config: dict | None = None) -> Report:
@@ -348,11 +402,13 @@ def evaluate(pred: Path, gt: Path, config: dict | None = None) -> Report:
     folder = prediction_dir(pred)
     plan, truth = load_prediction(folder), load_ground_truth(gt)
     root = folder.parent if folder.name == STAGE_DIR else folder
+    metrics, matches = score(plan, truth, cfg)
     return Report(
         task=TASK,
-        metrics=score(plan, truth, cfg),
+        metrics=metrics,
         headline=HEADLINE_KEYS,
         out=default_out(root, TASK),
+        match_table=matches,
         figures={"overlay": lambda: plot_overlay(plan, truth)},
         notes=f"Prediction `{pred}` against ground truth `{gt}`.",
         read=(*(folder / t for t in TABLES), Path(gt) / GT_FLOORPLAN),
