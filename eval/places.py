@@ -12,9 +12,9 @@ in one place. Metrics (keys in docs/places.md):
   door); a visit that never gets there counts as infinite (reported as null when that is the median);
   `never_correct` is the share of those first visits.
 
-The traces come from the place-categorization simulator, which is the method under test: eval/ does not
-run it (it imports no method package). `pipelines/runner/places_eval.py` runs the simulation and hands
-its traces to `evaluate`; the CLI and the runner call that one function.
+The traces are an artifact (OUT/places_sim/traces.parquet of `semmap places simulate`, the simulator
+being the method under test): eval/ reads them and takes the truth, each room's category, from the
+simulated scan's gt/layout.json, whose room order the traces' place indices follow.
 """
 
 from __future__ import annotations
@@ -28,8 +28,15 @@ from matplotlib.figure import Figure
 
 from eval.report import Report, default_out
 from pipelines.draw import Key, legend
+from pipelines.errors import BadInputError
+from pipelines.io.artifacts import read_manifest
+from pipelines.io.config import resolve_config
+from pipelines.io.inputs import SCAN, Input
+from pipelines.io.tables.gt import LAYOUT_JSON
+from pipelines.io.tables.places import SIM_STAGE_DIR, TRACES, read_traces
 
 TASK = "places"
+INPUTS = (Input(SIM_STAGE_DIR), Input(SCAN))  # PRED's traces, then the simulated scan holding gt/
 Trace = Mapping[str, np.ndarray]
 HEADLINE = ("final_accuracy", "mean_accuracy", "time_to_correct_s", "distance_to_correct_m")
 
@@ -87,18 +94,63 @@ def policy_metrics(trace: Trace) -> dict[str, float]:
     }
 
 
-def evaluate(traces: Mapping[str, Trace], gt: Path, config: Mapping[str, Any]) -> Report:
-    """The report of each policy's trace (one section of metrics per policy), to go into
-    SCAN/eval/places/; `gt` is the simulated scan and `config` the simulation's (named in the notes)."""
+def prediction_dir(pred: Path) -> Path:
+    """The places_sim stage folder of PRED: PRED itself when it holds the traces, else PRED/places_sim."""
+    pred = Path(pred)
+    return pred if TRACES.path(pred).is_file() or pred.name == SIM_STAGE_DIR else pred / SIM_STAGE_DIR
+
+
+def room_categories(gt: Path) -> list[str]:
+    """The true category of each room of GT/gt/layout.json, in the file's order (the traces' `place`)."""
+    layout = LAYOUT_JSON.read(gt, missing="missing (the truth of the places simulation, a synthetic scan's)")
+    try:
+        return [str(r["category"]) for r in layout["rooms"]]
+    except (KeyError, TypeError) as exc:
+        raise BadInputError(
+            LAYOUT_JSON.path(gt), f"not a semmap layout ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def with_truth(trace: Mapping[str, np.ndarray], truth: list[str], path: Path) -> dict[str, np.ndarray]:
+    """A read trace with category indices for the metrics: `pred`, `pred_all` (−1: none), the current
+    room's `true` (−1 outside) and every room's `place_true`; BadInputError naming the traces when they
+    hold another number of rooms than the truth."""
+    place, rooms = trace["place"], trace["pred_all"].shape[1]
+    if rooms != len(truth) or (len(place) and place.max() >= len(truth)):
+        raise BadInputError(path, f"traces of {rooms} rooms, the truth has {len(truth)} (another scan?)")
+    names = list(dict.fromkeys([*truth, *(n for n in trace["pred_all"].ravel() if n is not None)]))
+    index = {n: i for i, n in enumerate(names)} | {None: -1}
+    place_true = np.array([index[n] for n in truth], np.int64)
+    return {
+        **trace,
+        "pred": np.array([index[n] for n in trace["pred"]], np.int64),
+        "pred_all": np.vectorize(index.__getitem__, otypes=[np.int64])(trace["pred_all"]),
+        "true": np.where(place >= 0, place_true[np.maximum(place, 0)], -1),
+        "place_true": place_true,
+    }
+
+
+def evaluate(pred: Path, gt: Path, config: Mapping[str, Any] | None = None) -> Report:
+    """The report of each policy's trace in PRED (a `semmap places simulate` output: OUT or
+    OUT/places_sim) against the rooms of GT/gt/layout.json, one section of metrics per policy, to go into
+    OUT/eval/places/. No configuration: the simulation's keys are the stage's (`config` must be empty)."""
+    resolve_config({}, values=config)
+    folder = prediction_dir(pred)
+    path = TRACES.path(folder)
+    named = read_traces(folder, missing="missing (is PRED a `semmap places simulate` output folder?)")
+    truth = room_categories(Path(gt))
+    traces = {name: with_truth(tr, truth, path) for name, tr in named.items()}
+    sim = (read_manifest(folder) or {}).get("config", {})
     return Report(
         task=TASK,
         metrics={name: policy_metrics(tr) for name, tr in traces.items()},
         headline=tuple(f"{p}.{k}" for p in traces for k in HEADLINE),
-        out=default_out(Path(gt), TASK),
-        matches=dict(traces),
+        out=default_out(folder.parent, TASK),
+        matches=traces,
         figures={"timeline": lambda: plot(traces)},
-        notes=f"Simulation on `{gt}`, knowledge base `{config['kb']}`, detector seed {config['seed']}.",
-        read=(Path(gt),),
+        notes=f"Traces `{path}` (knowledge base `{sim.get('kb')}`, detector seed {sim.get('seed')}) "
+        f"against the rooms of `{gt}`.",
+        read=(path, LAYOUT_JSON.path(Path(gt))),
     )
 
 

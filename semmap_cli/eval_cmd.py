@@ -39,12 +39,6 @@ def _objects_config() -> ConfigSpec:
     return CONFIG
 
 
-def _places_config() -> ConfigSpec:
-    from pipelines.runner.places_eval import CONFIG
-
-    return CONFIG
-
-
 @click.group("eval")
 def eval_group() -> None:
     """Compare a stage's artifacts with a scan's ground truth; reports go to PRED/eval/TASK/.
@@ -145,26 +139,25 @@ def eval_objects(pred: Path, gt: Path, config_file: Path | None, overrides: tupl
     _write_and_show(ui, "object map", objects.evaluate(pred, gt, config), counts)
 
 
-@eval_group.command("places", **_keys(_places_config))
-@click.argument("scan", type=click.Path(path_type=Path))
-@config_options
+@eval_group.command("places")
+@click.argument("pred", type=click.Path(path_type=Path))
+@click.argument("gt", type=click.Path(path_type=Path))
 @command
-def eval_places(scan: Path, config_file: Path | None, overrides: tuple[str, ...], ui: Ui) -> None:
-    """Simulate place categorization along a synthetic SCAN's trajectory with each pan policy (mdp,
-    fixed, rotating, explore): cameras through the ground-truth layout, a simulated detector, online
-    categorization. Accuracy at the end of each place visit, mean accuracy over time, time and
-    distance to the first correct categorization that stays correct. Writes report.json, report.md and
-    timeline.png into SCAN/eval/places/. Keys: docs/places.md.
+def eval_places(pred: Path, gt: Path, ui: Ui) -> None:
+    """Score the traces of a `semmap places simulate` output (PRED: OUT or OUT/places_sim) against the
+    rooms of the simulated scan GT (GT/gt/layout.json), per pan policy: accuracy at the end of each
+    place visit, mean accuracy over time, time and distance to the first correct categorization that
+    stays correct. Writes report.json, report.md and timeline.png into PRED/eval/places/. No
+    configuration: the simulation's keys are those of `semmap places simulate`. Keys: docs/places.md.
 
     \b
     Example:
-      semmap eval places example_data/home3 --json
-      semmap eval places example_data/home3 --set kb='"open-vocabulary"' --set seed=2
+      semmap places simulate example_data/home3 out/home3
+      semmap eval places out/home3 example_data/home3 --json
     """
-    from pipelines.runner.places_eval import CONFIG, evaluate_places
+    from eval import places
 
-    config = resolve_config(CONFIG, config_file=config_file, overrides=overrides)
-    _write_and_show(ui, "place categorization", evaluate_places(scan, config))
+    _write_and_show(ui, "place categorization", places.evaluate(pred, gt))
 
 
 @eval_group.command("localize")

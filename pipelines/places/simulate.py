@@ -1,5 +1,6 @@
-"""The simulation of `semmap eval places`: pan cameras driven along a synthetic scan's trajectory
-through its ground-truth layout, a simulated detector, online categorization — one trace per policy.
+"""The simulation of `semmap places simulate` (judged by `semmap eval places`): pan cameras driven along
+a synthetic scan's trajectory through its ground-truth layout, a simulated detector, online
+categorization — one trace per policy.
 
 What the simulation reads from the scan (gt/ files, by their documented format; nothing of
 pipelines/synth is imported): the walls with their doors and the rooms (gt/layout.json), the objects
@@ -184,9 +185,3 @@ def simulate(world: World, config: dict, policy: str, kb_name: str | None = None
         "pan": pans,
         "gain": gains,
     }
-
-
-def simulate_policies(scan_dir: Path, config: dict) -> dict[str, dict[str, np.ndarray]]:
-    """The trace of every policy in config["policies"] on one synthetic scan."""
-    world = load_world(Path(scan_dir), config["step_s"], config["stops"])
-    return {name: simulate(world, config, name) for name in config["policies"]}

@@ -19,6 +19,7 @@ from eval import detections as eval_detections
 from eval import floorplan as eval_floorplan
 from eval import localize as eval_localize
 from eval import objects as eval_objects
+from eval import places as eval_places
 from eval.places import HEADLINE as PLACES_HEADLINE
 from eval.report import EVAL_DIR
 from pipelines.detections import (
@@ -40,9 +41,10 @@ from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
 from pipelines.places import config as places_config
 from pipelines.places import places_stage, plan_views_stage
+from pipelines.places import simulate_stage as places_sim_stage
 from pipelines.poses import config as poses_config
 from pipelines.poses import refine_poses_stage as poses_stage
-from pipelines.runner import places_eval, stages
+from pipelines.runner import stages
 from pipelines.runner.context import RunContext
 
 
@@ -106,16 +108,15 @@ def _evaluation(
     module: ModuleType,
     spec: ConfigSpec,
     headline: tuple[str, ...],
-    run: Callable | None = None,
     what: str | None = None,
 ) -> StageDef:
     """An evaluation entry: `module.INPUTS` (what it judges first, then the scan of the truth), its
-    report into OUT/eval/TASK/; `run` defaults to `module.evaluate` of the first input."""
+    report into OUT/eval/TASK/, run by `module.evaluate` of the first input."""
     what = what or module.INPUTS[0].kind
     return StageDef(
         f"eval-{task}",
         f"{what} against the truth → {EVAL_DIR}/{task}/ (report.json, report.md)",
-        run or partial(stages.run_evaluation, module.evaluate),
+        partial(stages.run_evaluation, module.evaluate),
         _static(spec),
         module.INPUTS,
         folder=f"{EVAL_DIR}/{task}",
@@ -230,6 +231,15 @@ STAGES: dict[str, StageDef] = {
             paths=("path", "places_file"),
         ),
         StageDef(
+            "places-simulate",
+            "every pan policy simulated through a synthetic scan's true layout → places_sim/traces.parquet",
+            stages.run_places_simulate,
+            _static(places_config.SIM_CONFIG, places_config.PRESETS),
+            places_sim_stage.INPUTS,
+            places_sim_stage.OUTPUTS,
+            places_sim_stage.STAGE,
+        ),
+        StageDef(
             "build-map",
             "localization map of the scan (walls of the floor plan as planes) → localize_map/",
             stages.run_build_map,
@@ -253,9 +263,9 @@ STAGES: dict[str, StageDef] = {
         _evaluation("detections", eval_detections, eval_detections.CONFIG, eval_detections.HEADLINE_KEYS),
         _evaluation("objects", eval_objects, eval_objects.CONFIG, eval_objects.HEADLINE_KEYS),
         _evaluation(
-            "places", places_eval, places_eval.CONFIG,
-            tuple(f"{p}.{k}" for p in _PLACES_POLICIES for k in PLACES_HEADLINE), stages.run_eval_places,
-            "pan policies simulated along the scan's trajectory (synthetic: gt/layout.json)",
+            "places", eval_places, {},
+            tuple(f"{p}.{k}" for p in _PLACES_POLICIES for k in PLACES_HEADLINE),
+            what="the pan policies' traces (places_sim) of the scan's rooms (gt/layout.json)",
         ),
         _evaluation("localize", eval_localize, {}, eval_localize.HEADLINE_KEYS),
     )

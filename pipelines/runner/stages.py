@@ -30,9 +30,9 @@ from pipelines.localize import build_map_stage, query_stage
 from pipelines.localize.mapdata import STAGE as LOCALIZE_MAP
 from pipelines.objects import objects_stage
 from pipelines.places import places_stage, plan_views_stage
+from pipelines.places import simulate_stage as places_sim_stage
 from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner.context import RunContext
-from pipelines.runner.places_eval import evaluate_places
 
 Options = dict[str, Any]
 Config = dict[str, Any]
@@ -148,6 +148,12 @@ def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageRe
     return st.result
 
 
+def run_places_simulate(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """Every pan policy simulated along the working scan's true trajectory → places_sim/."""
+    inputs = places_sim_stage.Inputs(Scan.open(ctx.scan_root))
+    return places_sim_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
+
+
 def run_build_map(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The localization map of the working scan (with the walls of the floor plan) → localize_map/."""
     scan = Scan.open(ctx.scan_root)
@@ -166,12 +172,12 @@ def run_localize(ctx: RunContext, options: Options, config: Config) -> StageResu
 
 
 def _evaluation(
-    ctx: RunContext, options: Options, config: Config, pred: Path | None, report: Callable[[Path], Report]
+    ctx: RunContext, options: Options, config: Config, pred: Path, report: Callable[[Path], Report]
 ) -> StageResult:
     """`report(gt)` written into the entry's eval folder as a stage folder: redone only when the
     prediction, the truth or the keys changed. GT: `options["gt"]`, else the working scan."""
     gt = _option_path(options["gt"]) or ctx.scan_root
-    inputs = list(dict.fromkeys([p for p in (pred, gt) if p is not None]))
+    inputs = list(dict.fromkeys([pred, gt]))
     folder = str(ctx.folder.relative_to(ctx.out))
     with StageOutput(ctx.out, folder, config, inputs=inputs, force=ctx.force) as st:
         if not st.up_to_date:
@@ -186,8 +192,3 @@ def run_evaluation(
     detections) against the truth."""
     pred = next((p for k, p in ctx.inputs.items() if k != SCAN), ctx.scan_root)
     return _evaluation(ctx, options, config, pred, lambda gt: evaluate(pred, gt, config))
-
-
-def run_eval_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """eval.places of the pan policies simulated along the truth scan's trajectory."""
-    return _evaluation(ctx, options, config, None, lambda gt: evaluate_places(gt, config))
