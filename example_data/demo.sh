@@ -77,8 +77,10 @@ echo "== semmap places $OUT $OUT (each floor-plan room categorized from the obje
 "$SEMMAP" places "$OUT" "$OUT" --force
 echo "== semmap places plan-views (where a pan camera should look along the drive: the MDP policy)"
 "$SEMMAP" places plan-views "$OUT" --path "$SCAN/gt/trajectory.parquet" --policy mdp
-echo "== semmap eval places $OUT/synth-tiny (simulated pan policies through the synthetic home)"
-"$SEMMAP" eval places "$OUT/synth-tiny"
+echo "== semmap places simulate $OUT/synth-tiny $OUT/places-sim (simulated pan policies through the synthetic home)"
+"$SEMMAP" places simulate "$OUT/synth-tiny" "$OUT/places-sim" --force
+echo "== semmap eval places $OUT/places-sim $OUT/synth-tiny (each policy's traces against the true rooms)"
+"$SEMMAP" eval places "$OUT/places-sim" "$OUT/synth-tiny"
 
 echo "== semmap refine-poses $SCAN $OUT/home3-refined (the AMCL-like poses smoothed against the scan's depth)"
 "$SEMMAP" refine-poses "$SCAN" "$OUT/home3-refined" --force

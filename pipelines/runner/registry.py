@@ -265,7 +265,7 @@ STAGES: dict[str, StageDef] = {
         _evaluation(
             "places", eval_places, {},
             tuple(f"{p}.{k}" for p in _PLACES_POLICIES for k in PLACES_HEADLINE),
-            what="the pan policies' traces (places_sim) of the scan's rooms (gt/layout.json)",
+            what="the pan policies' traces (places_sim)",
         ),
         _evaluation("localize", eval_localize, {}, eval_localize.HEADLINE_KEYS),
     )

@@ -1,5 +1,5 @@
-"""Bad input to `semmap places`, `places plan-views` and `eval places`: one line naming the file, exit 2,
-nothing written."""
+"""Bad input to `semmap places`, `places plan-views`, `places simulate` and `eval places`: one line naming
+the file, exit 2, nothing written."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pipelines.io.tables.objects import OBJECTS
+from pipelines.io.tables.places import write_traces
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
 
 SQUARE = [[0, 0], [4, 0], [4, 4], [0, 4]]
@@ -143,11 +144,48 @@ def test_plan_views_without_rooms(tmp_path: Path) -> None:
     assert_one_line_error(result, root / "floorplan", "no rooms")
 
 
-def test_eval_places_needs_a_synthetic_layout(tiny_scan: Path) -> None:
+def test_places_simulate_needs_a_synthetic_layout(tiny_scan: Path, tmp_path: Path) -> None:
     before = snapshot(tiny_scan)
-    result = run_cli("eval", "places", tiny_scan)
+    result = run_cli("places", "simulate", tiny_scan, tmp_path / "out")
     assert_one_line_error(result, tiny_scan / "gt" / "layout.json", "missing")
-    assert snapshot(tiny_scan) == before
+    assert snapshot(tiny_scan) == before and not (tmp_path / "out").exists()
+
+
+def test_eval_places_needs_the_traces(tiny_scan: Path, tmp_path: Path) -> None:
+    (tmp_path / "out").mkdir()
+    result = run_cli("eval", "places", tmp_path / "out", tiny_scan)
+    assert_one_line_error(result, tmp_path / "out" / "places_sim" / "traces.parquet", "missing")
+    assert snapshot(tmp_path / "out") == {}
+
+
+def _traces(folder: Path, rooms: int) -> Path:
+    """A one-policy, two-step traces table of `rooms` rooms in folder/places_sim/."""
+    cats = np.array([0, -1])
+    trace = {"t": [0.0, 0.5], "distance": [0.0, 0.1], "place": [0, 0], "pred": cats,
+             "pred_all": np.tile(cats[:, None], (1, rooms)), "entropy": [0.0, 0.0], "pan": [0.0, 0.0],
+             "gain": [0.0, 0.0]}  # fmt: skip
+    write_traces({"mdp": trace}, ["kitchen"], folder / "places_sim")
+    return folder
+
+
+def test_eval_places_needs_the_truth_layout(tiny_scan: Path, tmp_path: Path) -> None:
+    out = _traces(tmp_path / "out", 1)
+    before = snapshot(out)
+    result = run_cli("eval", "places", out, tiny_scan)
+    assert_one_line_error(result, tiny_scan / "gt" / "layout.json", "missing")
+    assert snapshot(out) == before
+
+
+def test_eval_places_rejects_traces_of_another_scan(tiny_scan: Path, tmp_path: Path) -> None:
+    """Traces whose rooms are not GT's rooms name the traces table."""
+    layout = {"walls": [], "rooms": [{"id": 1, "polygon": [[0, 0], [1, 0], [1, 1]], "category": "kitchen"}]}
+    (tiny_scan / "gt").mkdir(exist_ok=True)
+    (tiny_scan / "gt" / "layout.json").write_text(json.dumps(layout))
+    out = _traces(tmp_path / "out", 3)
+    before = snapshot(out)
+    result = run_cli("eval", "places", out, tiny_scan)
+    assert_one_line_error(result, out / "places_sim" / "traces.parquet", "traces of 3 rooms, the truth has 1")
+    assert snapshot(out) == before
 
 
 def test_the_unbroken_map_is_categorized_as_one_place(tmp_path: Path) -> None:

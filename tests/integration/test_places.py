@@ -1,4 +1,5 @@
-"""`semmap places`, `places plan-views` and `eval places` end to end on a small synthetic home."""
+"""`semmap places`, `places plan-views`, `places simulate` and `eval places` end to end on a small
+synthetic home."""
 
 from __future__ import annotations
 
@@ -11,8 +12,12 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
+from eval.places import policy_metrics
+from pipelines.io.config import resolve_config
 from pipelines.io.labels import COCO_LABELS
 from pipelines.io.tables.objects import OBJECTS
+from pipelines.places import SIM_CONFIG
+from pipelines.places.simulate import load_world, simulate
 from semmap_cli.main import cli
 
 POLICIES = ("mdp", "fixed", "rotating", "explore")
@@ -86,8 +91,14 @@ def test_plan_views_respects_the_pan_unit(home: Path, tmp_path: Path) -> None:
     assert np.isclose(np.diff(t).mean(), 0.5)
 
 
-def test_eval_places_report(home: Path) -> None:
-    report = json.loads(semmap("eval", "places", home, "--json", "-q"))
+def test_eval_places_report(home: Path, tmp_path: Path) -> None:
+    """`places simulate` writes the traces, `eval places` scores them: the numbers are those of the
+    simulation's own in-memory traces (truth taken from GT, not from the artifact)."""
+    out = tmp_path / "out"
+    semmap("places", "simulate", home, out, "-q")
+    rows = pq.read_table(out / "places_sim" / "traces.parquet").to_pydict()
+    assert list(dict.fromkeys(rows["policy"])) == list(POLICIES)
+    report = json.loads(semmap("eval", "places", out, home, "--json", "-q"))
     assert set(report) == set(POLICIES)
     for p in POLICIES:
         assert 0 <= report[p]["final_accuracy"] <= 1 and 0 <= report[p]["mean_accuracy"] <= 1
@@ -97,7 +108,12 @@ def test_eval_places_report(home: Path) -> None:
     assert report["mdp"]["final_accuracy"] >= 0.75
     assert report["mdp"]["mean_accuracy"] > report["fixed"]["mean_accuracy"]
     for f in ("report.json", "report.md", "timeline.png"):
-        assert (home / "eval" / "places" / f).is_file()
+        assert (out / "eval" / "places" / f).is_file()
+    config = resolve_config(SIM_CONFIG)
+    world = load_world(home, config["step_s"], config["stops"])
+    for p in ("mdp", "fixed"):
+        direct = {k: v for k, v in policy_metrics(simulate(world, config, p)).items() if np.isfinite(v)}
+        assert {k: report[p][k] for k in direct} == direct, p
 
 
 def test_places_of_the_floor_plan_rooms(home: Path, tmp_path: Path) -> None:

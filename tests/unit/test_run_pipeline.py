@@ -43,8 +43,8 @@ def test_registry_inputs_have_producers_and_form_no_cycle(tmp_path: Path) -> Non
 def test_every_stage_and_evaluation_module_is_registered() -> None:
     assert set(STAGES) == {
         "import", "detect", "refine-detections", "refine-poses", "floorplan", "objects", "places",
-        "plan-views", "build-map", "localize", "eval-floorplan", "eval-detections", "eval-objects",
-        "eval-places", "eval-localize",
+        "plan-views", "places-simulate", "build-map", "localize", "eval-floorplan", "eval-detections",
+        "eval-objects", "eval-places", "eval-localize",
     }  # fmt: skip
 
 
