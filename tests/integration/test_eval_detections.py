@@ -156,5 +156,11 @@ def test_cli_writes_the_report_and_prints_json(scans: dict[str, Path], tmp_path:
     assert set(written) >= STABLE_KEYS
     md = (scan / "eval" / "detections" / "report.md").read_text()
     assert "| `ap_50` |" in md and "| per_class | gt | tp | fp | fn |" in md
+    # the written per-item matches give the report's counts
+    outcome = pq.read_table(scan / "eval" / "detections" / "matches.parquet").column("outcome").to_pylist()
+    c = written["counts"]
+    assert [outcome.count(k) for k in ("tp", "fp", "fn", "ignored")] == [
+        c["tp"], c["fp"], c["fn"], c["ignored_detections"]
+    ]  # fmt: skip
     res = CliRunner().invoke(cli, ["eval", "detections", str(scan), str(scan)])
     assert res.exit_code == 0 and "label_flip_rate" in res.stdout

@@ -67,6 +67,12 @@ def test_floorplan_with_wall_masks_reaches_its_thresholds(home: Path, tmp_path: 
     assert manifest["counts"]["wall_mask"] is True and manifest["counts"]["walls"] > 0
     for name in ("report.json", "report.md", "overlay.png"):
         assert (tmp_path / "pred" / "eval" / "floorplan" / name).is_file()
+    # the written per-item matches give the report's counts, element by element
+    matches = pq.read_table(tmp_path / "pred" / "eval" / "floorplan" / "matches.parquet").to_pylist()
+    for element, key in (("wall", "walls"), ("door", "doors"), ("window", "windows"), ("room", "rooms")):
+        outcome = [m["outcome"] for m in matches if m["element"] == element]
+        assert outcome.count("matched") + outcome.count("fp") == report[key]["n_pred"], key
+        assert outcome.count("matched") + outcome.count("fn") == report[key]["n_gt"], key
     code, text = invoke("floorplan", home, tmp_path / "pred")
     assert code == 0 and "up to date" in text
     # the matching tolerances are keys: walls parallel within 0.001° are none of them
