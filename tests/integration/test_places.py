@@ -15,9 +15,13 @@ from click.testing import CliRunner
 from eval.places import policy_metrics
 from pipelines.io.config import resolve_config
 from pipelines.io.labels import COCO_LABELS
+from pipelines.io.scan_reader import Scan
 from pipelines.io.tables.objects import OBJECTS
+from pipelines.io.tables.places import read_traces
 from pipelines.places import SIM_CONFIG
 from pipelines.places.simulate import load_world, simulate
+from pipelines.places.simulate_stage import Inputs
+from pipelines.places.simulate_stage import run as run_simulation
 from semmap_cli.main import cli
 
 POLICIES = ("mdp", "fixed", "rotating", "explore")
@@ -114,6 +118,21 @@ def test_eval_places_report(home: Path, tmp_path: Path) -> None:
     for p in ("mdp", "fixed"):
         direct = {k: v for k, v in policy_metrics(simulate(world, config, p)).items() if np.isfinite(v)}
         assert {k: report[p][k] for k in direct} == direct, p
+
+
+def test_places_simulate_stage(home: Path, tmp_path: Path) -> None:
+    """The stage's Python API: the traces of the configured policies; skipped when up to date, redone
+    with force."""
+    inputs = Inputs(Scan.open(home))
+    config = resolve_config(SIM_CONFIG, values={"policies": ["fixed"]})
+    result = run_simulation(inputs, tmp_path, config)
+    assert not result.skipped and result.out_dir == tmp_path / "places_sim"
+    rooms = json.loads((home / "gt" / "places.json").read_text())["places"]
+    assert result.counts["policies"] == 1 and result.counts["places"] == len(rooms)
+    traces = read_traces(result.out_dir)
+    assert list(traces) == ["fixed"] and len(traces["fixed"]["t"]) == result.counts["steps"]
+    assert run_simulation(inputs, tmp_path, config).skipped
+    assert not run_simulation(inputs, tmp_path, config, force=True).skipped
 
 
 def test_places_of_the_floor_plan_rooms(home: Path, tmp_path: Path) -> None:
