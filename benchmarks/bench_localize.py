@@ -70,7 +70,7 @@ def _rows(
     from pipelines.io.config import resolve_config
     from pipelines.io.scan_reader import Scan
     from pipelines.localize import build_map_stage, query_stage
-    from pipelines.localize.config import BUILD_CONFIG, QUERY_CONFIG
+    from pipelines.localize.localize_config import BUILD_CONFIG, QUERY_CONFIG
 
     build_map_stage.run(
         Scan.open(map_scan), tmp / "map", resolve_config(BUILD_CONFIG, overrides=map_sets), force=True

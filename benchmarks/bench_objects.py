@@ -149,7 +149,7 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     from pipelines.io.scan_reader import Scan
     from pipelines.io.tables.gt import TRAJECTORY
     from pipelines.io.tables.scan import FRAMES
-    from pipelines.poses.config import CONFIG, PRESETS
+    from pipelines.poses.refine_poses_config import CONFIG, PRESETS
     from pipelines.poses.refine_poses_stage import run
 
     dst = scan.parent / f"{scan.name}-refined"

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from pipelines.io.config import resolve_config
-from pipelines.localize.config import (
+from pipelines.localize.localize_config import (
     BUILD_CONFIG,
     BUILD_PRESETS,
     DETECTORS,

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from pipelines.io.config import describe, resolve_config
-from pipelines.poses.config import CONFIG, PRESETS
+from pipelines.poses.refine_poses_config import CONFIG, PRESETS
 from semmap_cli.options import config_options, force_option, strict_option
 from semmap_cli.ui import Ui, command
 

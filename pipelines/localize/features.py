@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pipelines.localize.config import DETECTORS
+from pipelines.localize.localize_config import DETECTORS
 
 # Descriptors that can be computed at keypoints of any detector; AKAZE's MLDB needs its own.
 DESCRIBES_ANY = ("sift", "orb", "brisk")

@@ -33,14 +33,13 @@ from pipelines.io.config import ConfigSpec, Param
 from pipelines.io.importers import IMPORTERS, import_stage
 from pipelines.io.inputs import Input, in_scan
 from pipelines.io.stage import StageResult
-from pipelines.localize import build_map_stage, query_stage
-from pipelines.localize import config as localize_config
+from pipelines.localize import build_map_stage, localize_config, query_stage
 from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
 from pipelines.places import config as places_config
 from pipelines.places import places_stage, plan_views_stage
-from pipelines.poses import config as poses_config
+from pipelines.poses import refine_poses_config
 from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner import places_eval, stages
 from pipelines.runner.context import RunContext
@@ -156,7 +155,7 @@ STAGES: dict[str, StageDef] = {
             "refine-poses",
             "poses smoothed against the scan's own depth → poses/, the working scan after it",
             stages.run_refine_poses,
-            _static(poses_config.CONFIG, poses_config.PRESETS),
+            _static(refine_poses_config.CONFIG, refine_poses_config.PRESETS),
             poses_stage.INPUTS,
             poses_stage.OUTPUTS,
             "poses",

@@ -15,7 +15,7 @@ import pytest
 from pipelines.io.config import resolve_config
 from pipelines.io.scan_reader import Scan
 from pipelines.io.scan_writer import ScanWriter
-from pipelines.localize.config import BUILD_CONFIG
+from pipelines.localize.localize_config import BUILD_CONFIG
 from pipelines.localize.mapdata import load_map
 from pipelines.synth import synth_stage
 from pipelines.synth.presets import PRESETS, SPEC

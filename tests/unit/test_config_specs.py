@@ -12,11 +12,11 @@ from pipelines.detections import detect_config, refine_detections_config
 from pipelines.floorplan import floorplan_config
 from pipelines.io.config import ConfigSpec, resolve_config
 from pipelines.io.frame_config import READ_CONFIG
-from pipelines.localize import config as localize_config
+from pipelines.localize import localize_config
 from pipelines.objects.boxes import boxes_config as objects_config
 from pipelines.objects.voxels import config as voxels_config
 from pipelines.places import config as places_config
-from pipelines.poses import config as poses_config
+from pipelines.poses import refine_poses_config
 
 # every stage that reads a scan's frames (Scan.iter_frames), with its presets
 FRAME_STAGES: dict[str, tuple[ConfigSpec, Mapping[str, Mapping[str, Any]]]] = {
@@ -25,7 +25,7 @@ FRAME_STAGES: dict[str, tuple[ConfigSpec, Mapping[str, Mapping[str, Any]]]] = {
     "refine-detections": (refine_detections_config.CONFIG, refine_detections_config.PRESETS),
     "objects boxes": (objects_config.CONFIG, objects_config.PRESETS),
     "objects voxels": (voxels_config.CONFIG, voxels_config.PRESETS),
-    "refine-poses": (poses_config.CONFIG, poses_config.PRESETS),
+    "refine-poses": (refine_poses_config.CONFIG, refine_poses_config.PRESETS),
     "localize build-map": (localize_config.BUILD_CONFIG, localize_config.BUILD_PRESETS),
     "localize query": (localize_config.QUERY_CONFIG, localize_config.QUERY_PRESETS),
 }

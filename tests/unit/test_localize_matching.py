@@ -9,7 +9,7 @@ import numpy as np
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.homography import apply_homography
 from pipelines.core.se3 import invert_T, make_T, so3_exp
-from pipelines.localize.config import QUERY_CONFIG
+from pipelines.localize.localize_config import QUERY_CONFIG
 from pipelines.localize.matchers import Candidates, Similarity, match_coplamatch, match_nn
 from pipelines.localize.pose import estimate_pose, reprojection_error, select_pose
 from pipelines.localize.retrieval import rank, train_vocabulary, vlad
