@@ -20,7 +20,8 @@ Each frame's depth is registered (Open3D point-to-plane ICP) to the next frames 
 seen from the same place; the given poses, as priors with their covariances (inflated for a
 localizer's correlated error), and the registrations are fused in one sparse least-squares solve.
 A localizer's few-centimetre error is averaged over the frames the registrations tie together.
-DST has the refined T_world_cam and posterior pose_cov; every other file links to SCAN
+DST has the refined T_world_cam and posterior pose_cov; every other file links to SCAN, and its
+manifest.json records the run: a DST up to date for the same SCAN and configuration is skipped
 (docs/poses.md).
 
 \b
@@ -49,14 +50,15 @@ def refine_poses(
     ui: Ui,
 ) -> None:
     from pipelines.io.scan_reader import Scan
-    from pipelines.poses.refine_poses_stage import run  # Open3D's ICP loads only when it runs
+    from pipelines.poses.refine_poses_stage import Inputs, run  # Open3D's ICP loads only when it runs
 
     config = resolve_config(CONFIG, PRESETS, None, config_file, overrides)
     opened = Scan.open(scan)
-    result = run(opened, dst, config, ui.progress(), strict=strict, force=force)
+    result = run(Inputs(opened), dst, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"refined poses of {opened.meta.name} → {dst}",
+    ui.stage_summary(
+        f"refined poses of {opened.meta.name}",
+        result,
         [
             ("frames", f"{c['refined_frames']} of {c['frames']} ({c['skipped_frames']} skipped)"),
             ("registrations kept / tried", f"{c['registrations']} / {c['pairs']}"),
@@ -68,5 +70,5 @@ def refine_poses(
             ("pose change median / max (m)", f"{c['moved_median_m']} / {c['moved_max_m']}"),
             ("time (s)", t["total"]),
         ],
+        data={"scan": str(scan), "dst": str(dst), **c, "timings_s": t, "skipped": result.skipped},
     )
-    ui.print_json({"scan": str(scan), "dst": str(dst), **c, "timings_s": t})

@@ -94,13 +94,15 @@ class Ui:
             t.add_row(k, _fmt(v))
         self.out.print(t)
 
-    def stage_summary(self, title: str, result: StageResult, rows: list[tuple[str, Any]]) -> None:
+    def stage_summary(
+        self, title: str, result: StageResult, rows: list[tuple[str, Any]], data: dict[str, Any] | None = None
+    ) -> None:
         """A stage's summary table titled "TITLE → its output folder" (saying when it was up to date and
-        skipped), then with --json the stage's result."""
+        skipped), then with --json `data` (default: the stage's result)."""
         self._summarize_warnings(result)
         skipped = " (up to date, skipped)" if result.skipped else ""
         self.table(f"{title} → {result.out_dir}{skipped}", rows)
-        self.print_json(result.to_json())
+        self.print_json(result.to_json() if data is None else data)
 
     def print_json(self, data: Any) -> None:
         if self.as_json:

@@ -100,9 +100,11 @@ class StageOutput:
         inputs: list[Path],
         artifacts: Mapping[str, Path | None] | None = None,
         force: bool = False,
+        folder: str | None = None,
     ):
         self.stage = stage
-        self.final = Path(out_root) / stage
+        # `folder`: the output folder's name when it is not the stage's (refine-poses writes a scan DST)
+        self.final = Path(out_root) / (folder or stage)
         self.config = config
         self.inputs = [Path(p) for p in inputs]
         # the upstream artifacts read, by kind, as the manifest records them (docs/artifacts.md)

@@ -8,8 +8,8 @@ correlated over seconds) is then averaged over every frame the registrations tie
 
 DST is a scan folder: frames.parquet with the refined T_world_cam and their posterior pose_cov, every
 other entry of SCAN (scan.json, images, detections, masks, gt/) an absolute symlink to the original.
-Written all or nothing; broken frames are skipped with a warning (their poses are kept as given) or,
-with `strict`, fail the run.
+DST's manifest.json records the run, which is skipped when up to date. Written all or nothing; broken
+frames are skipped with a warning (their poses are kept as given) or, with `strict`, fail the run.
 """
 
 from __future__ import annotations
@@ -18,23 +18,26 @@ import os
 import time
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from pipelines.core.pose_graph import smooth
 from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
-from pipelines.io.atomic import atomic_directory
+from pipelines.io.artifacts import MANIFEST, StageOutput, read_manifest
 from pipelines.io.frames import FrameLoop
 from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
+from pipelines.io.tables.scan import FRAMES
 from pipelines.poses.registration import candidate_pairs, measure, world_cloud
 
+STAGE = "refine-poses"
 INPUTS = (Input(SCAN),)
 OUTPUTS = (SCAN,)  # DST is a scan: in a pipeline, the working scan of the stages after it
 
@@ -47,22 +50,41 @@ def prior_inflation(timestamps: np.ndarray, correlation_s: float) -> float:
     return max(1.0, 2.0 * correlation_s / dt) if dt > 0 else 1.0
 
 
+@dataclass(frozen=True)
+class Inputs:
+    """What refine-poses reads: the scan whose poses it smooths."""
+
+    scan: Scan
+
+
 def run(
-    scan: Scan, dst: str | Path, config: dict, progress: Progress | None = None, *, strict: bool = False,
-    force: bool = False,
+    inputs: Inputs, out_dir: str | Path, config: dict, progress: Progress | None = None, *,
+    strict: bool = False, force: bool = False,
 ) -> StageResult:  # fmt: skip
-    """Refine the poses of `scan` into the scan folder `dst`; the counts and timings of the run (timings_s:
-    clouds, registration, solve, total)."""
-    progress = progress or SilentProgress()
+    """Refine the poses of `inputs.scan` into the scan folder `out_dir` (DST); the counts and timings of the
+    run (timings_s: clouds, registration, solve, total).
+
+    DST's manifest.json records the run: skipped when the scan and `config` are unchanged, redone when
+    they changed or with `force`. An existing DST that no refine-poses run wrote needs `force`."""
+    scan, dst = inputs.scan, Path(out_dir)
     if not scan.has_depth:
         raise BadInputError(
             scan.root / FRAMES_PARQUET, "refining poses needs depth images (column depth is empty)"
         )
-    dst = Path(dst)
-    if dst.exists() and not force:
+    if dst.exists() and not force and (read_manifest(dst) or {}).get("stage") != STAGE:
         raise BadInputError(dst, "already exists (use --force to replace it)")
     if dst.absolute() == scan.root.absolute():
         raise BadInputError(dst, "is the input scan itself; choose another folder")
+    with StageOutput(dst.parent, STAGE, config, inputs=[scan.root], force=force, folder=dst.name) as st:
+        if not st.up_to_date:
+            st.counts, st.timings_s = _refine(scan, st.dir, config, progress or SilentProgress(), strict)
+    return st.result
+
+
+def _refine(
+    scan: Scan, dst: Path, config: dict, progress: Progress, strict: bool
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Smooth the poses and write the scan folder into `dst` (a temporary folder); counts and timings."""
     t0 = time.perf_counter()
     sigma_t, sigma_r = config["pose_sigma"]
     default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
@@ -95,7 +117,7 @@ def run(
     t2 = time.perf_counter()
     refined, posterior = smooth(poses_a, priors, measurements)
     t3 = time.perf_counter()
-    _write(scan, dst, np.array(rows), refined, posterior, force)
+    _write(scan, dst, np.array(rows), refined, posterior)
     moved = np.linalg.norm(refined[:, :3, 3] - poses_a[:, :3, 3], axis=1)
     counts = {
         "frames": len(scan),
@@ -114,12 +136,13 @@ def run(
         "solve": round(t3 - t2, 3),
         "total": round(time.perf_counter() - t0, 3),
     }
-    return StageResult("refine-poses", dst, counts, timings)
+    return counts, timings
 
 
-def _write(scan: Scan, dst: Path, rows: np.ndarray, poses: np.ndarray, covs: np.ndarray, force: bool) -> None:
-    """DST: the refined frames.parquet and a symlink to every other entry of the scan (module docstring)."""
-    table = pq.read_table(scan.root / FRAMES_PARQUET)
+def _write(scan: Scan, dst: Path, rows: np.ndarray, poses: np.ndarray, covs: np.ndarray) -> None:
+    """Into `dst`: the refined frames.parquet and a symlink to every other entry of the scan (module
+    docstring) but its manifest (a refined scan's own)."""
+    table = FRAMES.read(scan.root, ["T_world_cam"])
     T = [list(r) for r in table.column("T_world_cam").to_pylist()]
     C = table.column("pose_cov").to_pylist() if "pose_cov" in table.column_names else [None] * len(T)
     for k, row in enumerate(rows.tolist()):
@@ -127,11 +150,10 @@ def _write(scan: Scan, dst: Path, rows: np.ndarray, poses: np.ndarray, covs: np.
         C[row] = covs[k].ravel().tolist()
     table = _replace(table, "T_world_cam", T)
     table = _replace(table, "pose_cov", C)
-    with atomic_directory(dst, overwrite=force) as tmp:
-        for entry in scan.root.iterdir():
-            if entry.name != FRAMES_PARQUET and not entry.name.startswith("."):
-                os.symlink(entry.resolve(), tmp / entry.name)
-        pq.write_table(table, tmp / FRAMES_PARQUET)
+    for entry in scan.root.iterdir():
+        if entry.name not in (FRAMES_PARQUET, MANIFEST) and not entry.name.startswith("."):
+            os.symlink(entry.resolve(), dst / entry.name)
+    FRAMES.write(table, dst)
 
 
 def _replace(table: pa.Table, name: str, values: list) -> pa.Table:

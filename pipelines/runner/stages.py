@@ -9,8 +9,7 @@ skipped and nothing half-written stays.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -38,16 +37,6 @@ Options = dict[str, Any]
 Config = dict[str, Any]
 
 
-@contextmanager
-def _scan_output(ctx: RunContext, name: str, record: Config, inputs: list[Path]) -> Iterator[StageOutput]:
-    """The StageOutput of a stage that writes a whole scan into ctx.folder (refine-poses → poses/; import
-    does the same in import_stage.run): its manifest goes to root/NAME/, so the scan folder stays a plain
-    scan; redone when the scan is gone."""
-    force = ctx.force or ctx.folder is None or not ctx.folder.is_dir()
-    with StageOutput(ctx.root, name, record, inputs=inputs, force=force) as st:
-        yield st
-
-
 def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """SOURCE (a dataset folder of `options["format"]`) → scan/; import/ holds the manifest
     (import_stage.run: skipped when up to date)."""
@@ -62,16 +51,10 @@ def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult
 
 
 def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The working scan with refined poses → poses/ (as `semmap refine-poses`); refine-poses/ holds the
-    manifest."""
-    with _scan_output(ctx, "refine-poses", config, [ctx.scan_root]) as st:
-        if not st.up_to_date:
-            result = poses_stage.run(
-                Scan.open(ctx.scan_root), ctx.folder, config, ctx.progress, strict=ctx.strict, force=True
-            )
-            st.counts.update(result.counts)  # StageOutput times the whole stage: its own total
-            st.timings_s.update({k: v for k, v in result.timings_s.items() if k != "total"})
-    return st.result
+    """The working scan with refined poses → poses/ (as `semmap refine-poses`; its manifest.json records
+    the run, skipped when up to date)."""
+    inputs = poses_stage.Inputs(Scan.open(ctx.scan_root))
+    return poses_stage.run(inputs, ctx.folder, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult:

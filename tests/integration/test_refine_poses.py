@@ -11,6 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 from click.testing import CliRunner
 
+from pipelines.io.artifacts import MANIFEST
 from semmap_cli.main import cli
 
 
@@ -60,5 +61,27 @@ def test_only_the_poses_change(home: Path, refined: tuple[Path, dict]) -> None:
         assert a.column(name) == b.column(name)
     covs = np.array(b.column("pose_cov").to_pylist()).reshape(-1, 6, 6)
     assert np.all(np.linalg.eigvalsh(covs) > 0)
-    assert sorted(p.name for p in dst.iterdir()) == sorted(p.name for p in home.iterdir())
+    assert sorted(p.name for p in dst.iterdir()) == sorted([*(p.name for p in home.iterdir()), MANIFEST])
     assert all((dst / p.name).is_symlink() for p in home.iterdir() if p.name != "frames.parquet")
+
+
+def test_an_up_to_date_destination_is_skipped(home: Path, refined: tuple[Path, dict]) -> None:
+    """DST's manifest records the run: the same scan and configuration skip it, --force or another
+    configuration redo it."""
+    dst = refined[0]
+    frames = dst / "frames.parquet"
+
+    def again(*args: str) -> tuple[dict, int]:
+        code, out = invoke("refine-poses", home, dst, "-q", "--json", *args)
+        assert code == 0, out
+        return json.loads(out), frames.stat().st_mtime_ns
+
+    written = frames.stat().st_mtime_ns
+    result, mtime = again()
+    assert result["skipped"] and mtime == written
+    assert result["registrations"] == refined[1]["registrations"]  # the counts of the run that wrote DST
+    result, mtime = again("--force")
+    assert not result["skipped"] and mtime != written
+    result, changed = again("--set", "loop_max=4")
+    assert not result["skipped"] and changed != mtime
+    assert json.loads((dst / MANIFEST).read_text())["config"]["loop_max"] == 4
