@@ -15,23 +15,22 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np
-import pyarrow.parquet as pq
 from matplotlib.figure import Figure
 
 from eval.report import Report, default_out
 from pipelines.core.se3 import project_to_so3
 from pipelines.draw import Key, legend
-from pipelines.errors import BadInputError
 from pipelines.io.config import resolve_config
 from pipelines.io.inputs import SCAN, Input
+from pipelines.io.tables import Table
 from pipelines.io.tables import gt as gt_files
 from pipelines.io.tables import localize as localize_files
 from pipelines.io.tables import scan as scan_files
 
 TASK = "localize"
-STAGE_DIR, POSES = localize_files.QUERY_DIR, localize_files.POSES.name
+STAGE_DIR, POSES = localize_files.QUERY_DIR, localize_files.POSES
 INPUTS = (Input(STAGE_DIR), Input(SCAN))  # PRED, then the scan of the true poses
-TRAJECTORY, FRAMES = Path(gt_files.TRAJECTORY.name), Path(scan_files.FRAMES.name)
+TRAJECTORY, FRAMES = gt_files.TRAJECTORY, scan_files.FRAMES
 # (translation m, rotation deg, key)
 THRESHOLDS = (
     (0.01, 1.0, "recall_1cm_1deg"),
@@ -50,21 +49,12 @@ HEADLINE_KEYS = (
 
 def prediction_dir(pred: Path) -> Path:
     """PRED/localize, or PRED itself when it is that folder."""
-    return pred if (pred / POSES).is_file() or pred.name == STAGE_DIR else pred / STAGE_DIR
+    return pred if POSES.path(pred).is_file() or pred.name == STAGE_DIR else pred / STAGE_DIR
 
 
 def load_prediction(pred: Path) -> dict[str, np.ndarray]:
-    path = prediction_dir(pred) / POSES
-    if not path.is_file():
-        raise BadInputError(path, "missing (not a `semmap localize query` output)")
-    try:
-        t = pq.read_table(path)
-    except OSError as exc:
-        raise BadInputError(path, f"unreadable Parquet ({exc})") from None
-    need = ("frame", "localized", "T_world_cam", "time_s", "time_match_s")
-    missing = [c for c in need if c not in t.column_names]
-    if missing:
-        raise BadInputError(path, f"missing columns: {', '.join(missing)}")
+    """The query poses of PRED (its poses.parquet, read through the table's contract)."""
+    t = POSES.read(prediction_dir(pred), missing="missing (not a `semmap localize query` output)")
     poses = t.column("T_world_cam").to_pylist()
     localized = np.asarray(t.column("localized").to_pylist(), bool)
     T = np.full((len(poses), 4, 4), np.nan)
@@ -80,20 +70,19 @@ def load_prediction(pred: Path) -> dict[str, np.ndarray]:
     }
 
 
-def truth_path(gt: Path) -> Path:
+def truth_table(gt: Path) -> Table:
     """The table of the true poses: GT/gt/trajectory.parquet when present, else GT/frames.parquet."""
-    return gt / TRAJECTORY if (gt / TRAJECTORY).is_file() else gt / FRAMES
+    return TRAJECTORY if TRAJECTORY.path(gt).is_file() else FRAMES
+
+
+def truth_path(gt: Path) -> Path:
+    """The file of `truth_table` (the report records what it read)."""
+    return truth_table(gt).path(gt)
 
 
 def load_truth(gt: Path) -> dict[int, np.ndarray]:
     """frame id → true T_world_cam."""
-    path = truth_path(gt)
-    if not path.is_file():
-        raise BadInputError(gt / FRAMES, "missing (GT must be a scan folder)")
-    try:
-        t = pq.read_table(path, columns=["frame", "T_world_cam"])
-    except (OSError, KeyError, ValueError) as exc:
-        raise BadInputError(path, f"unreadable poses ({exc})") from None
+    t = truth_table(gt).read(gt, ["frame", "T_world_cam"], missing="missing (GT must be a scan folder)")
     out = {}
     for f, p in zip(t.column("frame").to_pylist(), t.column("T_world_cam").to_pylist(), strict=True):
         if p is not None:
@@ -199,5 +188,5 @@ def evaluate(pred: Path, gt: Path, config: dict | None = None) -> Report:
         matches={"t_error_m": dt, "r_error_deg": dr},
         figures={"cumulative_errors": lambda: plot_cumulative(dt, dr)},
         notes=f"Prediction `{pred}` against the poses of `{gt}`; not-localized queries count as failures.",
-        read=(folder / POSES, truth_path(Path(gt))),
+        read=(POSES.path(folder), truth_path(Path(gt))),
     )

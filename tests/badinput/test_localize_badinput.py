@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 
+from pipelines.io.tables.localize import POSES
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
 from tests.factories import make_scan
 
@@ -98,3 +100,25 @@ def test_eval_without_query_output(maps: dict[str, Path], tmp_path: Path) -> Non
     r = run_cli("eval", "localize", tmp_path / "nothing", maps["scan"])
     assert_one_line_error(r, tmp_path / "nothing" / "localize" / "poses.parquet", "missing")
     assert not (tmp_path / "nothing").exists()
+
+
+def test_eval_of_a_broken_query_output(maps: dict[str, Path], tmp_path: Path) -> None:
+    """poses.parquet is read through tables.localize.POSES: its one error shape, naming the file."""
+    poses = tmp_path / "pred" / "localize" / "poses.parquet"
+    poses.parent.mkdir(parents=True)
+    poses.write_bytes(b"not parquet")
+    r = run_cli("eval", "localize", tmp_path / "pred", maps["scan"])
+    assert_one_line_error(r, poses, "unreadable Parquet")
+    assert not (tmp_path / "pred" / "eval").exists()
+
+
+def test_eval_against_truth_without_poses(maps: dict[str, Path], tmp_path: Path) -> None:
+    """The true poses are read through tables.scan.FRAMES: a missing column names the file."""
+    gt = make_scan(tmp_path / "gt", frames=2)
+    frames = pq.read_table(gt / "frames.parquet")
+    pq.write_table(frames.drop_columns(["T_world_cam"]), gt / "frames.parquet")
+    pred = tmp_path / "pred" / "localize"
+    pred.mkdir(parents=True)
+    POSES.write([], pred)
+    r = run_cli("eval", "localize", tmp_path / "pred", gt)
+    assert_one_line_error(r, gt / "frames.parquet", "missing columns: T_world_cam")
