@@ -72,9 +72,8 @@ def _rows(
     from pipelines.localize import build_map_stage, query_stage
     from pipelines.localize.localize_config import BUILD_CONFIG, QUERY_CONFIG
 
-    build_map_stage.run(
-        Scan.open(map_scan), tmp / "map", resolve_config(BUILD_CONFIG, overrides=map_sets), force=True
-    )
+    map_inputs = build_map_stage.Inputs(Scan.open(map_scan))
+    build_map_stage.run(map_inputs, tmp / "map", resolve_config(BUILD_CONFIG, overrides=map_sets), force=True)
     truth = load_truth(queries)
     q = Scan.open(queries)
     rows: dict[str, dict] = {}
@@ -89,7 +88,8 @@ def _rows(
                 f"adapt_keypoints={str(adapt).lower()}",
             ]
             out = tmp / name
-            query_stage.run(tmp / "map", q, out, resolve_config(QUERY_CONFIG, overrides=sets), force=True)
+            inputs = query_stage.Inputs(tmp / "map", q)
+            query_stage.run(inputs, out, resolve_config(QUERY_CONFIG, overrides=sets), force=True)
             rep = score(load_prediction(out), truth)[0]
             rows[name] = {k: rep[k] for k in KEYS} | {"match_time_share": rep["match_time_share"]}
     for det, adapt in variants:  # CoplaMatch's added time over the ratio matcher, per query

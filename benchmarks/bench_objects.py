@@ -150,12 +150,12 @@ def _refined(scan: Path) -> tuple[Path, dict]:
     from pipelines.io.tables.gt import TRAJECTORY
     from pipelines.io.tables.scan import FRAMES
     from pipelines.poses.refine_poses_config import CONFIG, PRESETS
-    from pipelines.poses.refine_poses_stage import run
+    from pipelines.poses.refine_poses_stage import Inputs, run
 
     dst = scan.parent / f"{scan.name}-refined"
     t0 = time.perf_counter()
     if not dst.exists():
-        run(Scan.open(scan), dst, resolve_config(CONFIG, PRESETS, "default"))
+        run(Inputs(Scan.open(scan)), dst, resolve_config(CONFIG, PRESETS, "default"))
     truth = _poses(TRAJECTORY.path(scan))
     errors = {
         f"{which}_{k}": v

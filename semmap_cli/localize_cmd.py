@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from pipelines.io.config import resolve_config
+from pipelines.io.tables.floorplan import STAGE_DIR as FLOORPLAN_DIR
 from pipelines.localize.localize_config import (
     BUILD_CONFIG,
     BUILD_PRESETS,
@@ -86,7 +87,9 @@ def build_map(
     flags = {"detector": detector}
     config = resolve_config(BUILD_CONFIG, BUILD_PRESETS, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
-    result = build_map_stage.run(opened, map_root, config, ui.progress(), strict=strict, force=force)
+    walls = map_root / FLOORPLAN_DIR  # MAP/floorplan/ of `semmap floorplan SCAN MAP`, when it ran
+    inputs = build_map_stage.Inputs(opened, walls if walls.is_dir() else None)
+    result = build_map_stage.run(inputs, map_root, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"localization map of {opened.meta.name}",
@@ -153,9 +156,8 @@ def query_cmd(
 
     flags = {"detector": detector, "matcher": matcher, "adapt_keypoints": adapt_keypoints or None}
     config = resolve_config(QUERY_CONFIG, QUERY_PRESETS, preset, config_file, overrides, values=flags)
-    result = query_stage.run(
-        map_root, Scan.open(queries), out, config, ui.progress(), strict=strict, force=force
-    )
+    inputs = query_stage.Inputs(map_root, Scan.open(queries))
+    result = query_stage.run(inputs, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"localization of {queries}",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -75,18 +76,27 @@ def lift_keypoints(
     return keep, pc @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
 
 
+@dataclass(frozen=True)
+class Inputs:
+    """What build-map reads: the scan, and the floor plan folder (MAP/floorplan) whose walls become map
+    planes (None: planes are segmented from the points alone)."""
+
+    scan: Scan
+    floorplan: Path | None = None
+
+
 def run(
-    scan: Scan,
-    map_root: str | Path,
+    inputs: Inputs,
+    out_dir: str | Path,
     config: dict,
     progress: Progress | None = None,
     *,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Build the localization map of `scan` into MAP/localize_map/ (skipped when up to date)."""
+    """Build the localization map of `inputs.scan` into OUT/localize_map/ (skipped when up to date)."""
     progress = progress or SilentProgress()
-    map_root = Path(map_root)
+    scan = inputs.scan
     if not scan.has_rgb:
         raise BadInputError(scan.root / FRAMES_PARQUET, "the map needs colour images (column rgb is empty)")
     source = config["points"] if config["points"] != "auto" else "depth" if scan.has_depth else "triangulate"
@@ -98,10 +108,11 @@ def run(
         )
     lifted = source == "depth"
     rows = select_frames(scan, config["frame_stride"], config["frame_offset"])
-    walls_path = floorplan.WALLS.path(map_root / floorplan.STAGE_DIR)
-    use_walls = config["planes"] == "auto" and walls_path.is_file()
-    inputs = [scan.root] + ([walls_path] if use_walls else [])
-    with StageOutput(map_root, STAGE, config, inputs=inputs, force=force) as st:
+    walls_path = None if inputs.floorplan is None else floorplan.WALLS.path(inputs.floorplan)
+    use_walls = config["planes"] == "auto" and walls_path is not None and walls_path.is_file()
+    read = [scan.root] + ([walls_path] if use_walls else [])
+    artifacts = {SCAN: scan.root, floorplan.STAGE_DIR: inputs.floorplan if use_walls else None}
+    with StageOutput(out_dir, STAGE, config, inputs=read, artifacts=artifacts, force=force) as st:
         if st.up_to_date:
             return st.result
         timings: dict[str, float] = defaultdict(float)

@@ -198,9 +198,16 @@ def uses_query_depth(config: dict, queries: Scan) -> bool:
     return queries.has_depth
 
 
+@dataclass(frozen=True)
+class Inputs:
+    """What localize reads: the map (MAP/localize_map of build-map, or its MAP) and the query scan."""
+
+    localize_map: Path
+    queries: Scan
+
+
 def run(
-    map_path: str | Path,
-    queries: Scan,
+    inputs: Inputs,
     out_dir: str | Path,
     config: dict,
     progress: Progress | None = None,
@@ -208,15 +215,19 @@ def run(
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Localize the selected frames of `queries` against the map; OUT/localize/poses.parquet."""
+    """Localize the selected frames of `inputs.queries` against the map; OUT/localize/poses.parquet."""
     progress = progress or SilentProgress()
-    m = load_map(Path(map_path))
-    check_compatible(m, Path(map_path), config)
+    map_path, queries = Path(inputs.localize_map), inputs.queries
+    m = load_map(map_path)
+    check_compatible(m, map_path, config)
     if not queries.has_rgb:
         raise BadInputError(queries.root / FRAMES_PARQUET, "queries need colour images (column rgb is empty)")
     rows = select_frames(queries, config["frame_stride"], config["frame_offset"])
-    inputs = [map_dir(Path(map_path)), queries.root]
-    with StageOutput(out_dir, STAGE, config, inputs=inputs, force=force) as st:
+    folder = map_dir(map_path)
+    artifacts = {MAP_STAGE: folder, SCAN: queries.root}
+    with StageOutput(
+        out_dir, STAGE, config, inputs=[folder, queries.root], artifacts=artifacts, force=force
+    ) as st:
         if st.up_to_date:
             return st.result
         loc = Localizer(m, queries.camera, config)

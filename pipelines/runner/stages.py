@@ -93,8 +93,8 @@ def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResul
 
 
 def _map_dir(ctx: RunContext, kind: str) -> Path:
-    """The OUT that holds the folder of `kind` (places, plan-views and build-map read MAP/objects,
-    MAP/floorplan, MAP/places of one MAP: that of the entry they read `kind` from)."""
+    """The OUT that holds the folder of `kind` (places and plan-views read MAP/objects, MAP/floorplan,
+    MAP/places of one MAP: that of the entry they read `kind` from)."""
     found = ctx.upstream(kind)
     return ctx.root if found is None else found.parent
 
@@ -132,20 +132,17 @@ def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageRe
 
 
 def run_build_map(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The localization map of the working scan (with the walls of the floor plan) → localize_map/."""
-    scan = Scan.open(ctx.scan_root)
-    return build_map_stage.run(
-        scan, _map_dir(ctx, FLOORPLAN), config, ctx.progress, strict=ctx.strict, force=ctx.force
-    )
+    """The localization map of the working scan (with the walls of the pipeline's floor plan, when one
+    is written) → localize_map/."""
+    inputs = build_map_stage.Inputs(Scan.open(ctx.scan_root), ctx.upstream(FLOORPLAN))
+    return build_map_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_localize(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The query images (`queries`, else the working scan) localized against the map → localize/."""
     queries = Scan.open(_option_path(options["queries"]) or ctx.scan_root)
-    return query_stage.run(
-        ctx.inputs[LOCALIZE_MAP], queries, ctx.root, config, ctx.progress, strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    inputs = query_stage.Inputs(ctx.inputs[LOCALIZE_MAP], queries)
+    return query_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def _evaluation(
