@@ -75,7 +75,10 @@ def run(
         raise BadInputError(dst, "already exists (use --force to replace it)")
     if dst.absolute() == scan.root.absolute():
         raise BadInputError(dst, "is the input scan itself; choose another folder")
-    with StageOutput(dst.parent, STAGE, config, inputs=[scan.root], force=force, folder=dst.name) as st:
+    artifacts = {SCAN: scan.root}
+    with StageOutput(
+        dst.parent, STAGE, config, inputs=[scan.root], artifacts=artifacts, force=force, folder=dst.name
+    ) as st:
         if not st.up_to_date:
             st.counts, st.timings_s = _refine(scan, st.dir, config, progress or SilentProgress(), strict)
     return st.result

@@ -99,13 +99,16 @@ def test_a_failing_stage_stops_the_run_with_its_one_line_error(scan: Path, tmp_p
 
 
 def _run_full(pipeline: Path, scan: Path, out: Path) -> dict:
-    """`semmap run` of a pipeline with every stage; asserts every entry ran and the object maps read the
-    refined detections."""
+    """`semmap run` of a pipeline with every stage; asserts every entry ran where it writes and the object
+    maps read the refined detections."""
     result = run_json(pipeline, scan, out)
     assert result["error"] is None
     ran = [s["stage"] for s in result["stages"] if not s["skipped"]]
     entries = tomllib.loads(pipeline.read_text())["stages"]
     assert sorted(ran) == sorted(entries)
+    written = {s["stage"]: s["out_dir"] for s in result["stages"]}
+    assert written["refine-poses"] == str(out / "poses")  # the refined scan, which holds its manifest
+    assert written["build-map"] == str(out / "localize_map")
     for folder, backend in (("objects", "boxes"), ("objects-voxels/objects", "voxels")):
         manifest = json.loads((out / folder / "manifest.json").read_text())
         assert manifest["config"]["backend"] == backend
@@ -126,6 +129,9 @@ def test_a_pipeline_with_every_stage_runs_on_home3(tmp_path: Path) -> None:
     # the voxels entry is judged on its own map, the boxes entry on the boxes map
     judged = json.loads((out / "eval" / "objects-voxels" / "manifest.json").read_text())["inputs"]
     assert str(out / "objects-voxels" / "objects") in judged
+    # rerun: every entry up to date, refine-poses' scan (OUT/poses) and build-map's map included
+    again = run_json(EXAMPLES / "pipeline_full.toml", EXAMPLES / "home3", out)
+    assert [s["stage"] for s in again["stages"] if not s["skipped"]] == []
 
 
 @pytest.mark.real_data
