@@ -9,8 +9,7 @@ skipped and nothing half-written stays.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -30,22 +29,12 @@ from pipelines.localize import build_map_stage, query_stage
 from pipelines.localize.mapdata import STAGE as LOCALIZE_MAP
 from pipelines.objects import objects_stage
 from pipelines.places import places_stage, plan_views_stage
+from pipelines.places import simulate_stage as places_sim_stage
 from pipelines.poses import refine_poses_stage as poses_stage
 from pipelines.runner.context import RunContext
-from pipelines.runner.places_eval import evaluate_places
 
 Options = dict[str, Any]
 Config = dict[str, Any]
-
-
-@contextmanager
-def _scan_output(ctx: RunContext, name: str, record: Config, inputs: list[Path]) -> Iterator[StageOutput]:
-    """The StageOutput of a stage that writes a whole scan into ctx.folder (refine-poses → poses/; import
-    does the same in import_stage.run): its manifest goes to root/NAME/, so the scan folder stays a plain
-    scan; redone when the scan is gone."""
-    force = ctx.force or ctx.folder is None or not ctx.folder.is_dir()
-    with StageOutput(ctx.root, name, record, inputs=inputs, force=force) as st:
-        yield st
 
 
 def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult:
@@ -62,16 +51,10 @@ def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult
 
 
 def run_refine_poses(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The working scan with refined poses → poses/ (as `semmap refine-poses`); refine-poses/ holds the
-    manifest."""
-    with _scan_output(ctx, "refine-poses", config, [ctx.scan_root]) as st:
-        if not st.up_to_date:
-            result = poses_stage.run(
-                Scan.open(ctx.scan_root), ctx.folder, config, ctx.progress, strict=ctx.strict, force=True
-            )
-            st.counts.update(result.counts)  # StageOutput times the whole stage: its own total
-            st.timings_s.update({k: v for k, v in result.timings_s.items() if k != "total"})
-    return st.result
+    """The working scan with refined poses → poses/ (as `semmap refine-poses`; its manifest.json records
+    the run, skipped when up to date)."""
+    inputs = poses_stage.Inputs(Scan.open(ctx.scan_root))
+    return poses_stage.run(inputs, ctx.folder, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult:
@@ -108,8 +91,8 @@ def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResul
 
 
 def _map_dir(ctx: RunContext, kind: str) -> Path:
-    """The OUT that holds the folder of `kind` (places, plan-views and build-map read MAP/objects,
-    MAP/floorplan, MAP/places of one MAP: that of the entry they read `kind` from)."""
+    """The OUT that holds the folder of `kind` (places and plan-views read MAP/objects, MAP/floorplan,
+    MAP/places of one MAP: that of the entry they read `kind` from)."""
     found = ctx.upstream(kind)
     return ctx.root if found is None else found.parent
 
@@ -132,30 +115,33 @@ def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageRe
     return plan_views_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
+def run_places_simulate(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """Every pan policy simulated along the working scan's true trajectory → places_sim/."""
+    inputs = places_sim_stage.Inputs(Scan.open(ctx.scan_root))
+    return places_sim_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
+
+
 def run_build_map(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The localization map of the working scan (with the walls of the floor plan) → localize_map/."""
-    scan = Scan.open(ctx.scan_root)
-    return build_map_stage.run(
-        scan, _map_dir(ctx, FLOORPLAN), config, ctx.progress, strict=ctx.strict, force=ctx.force
-    )
+    """The localization map of the working scan (with the walls of the pipeline's floor plan, when one
+    is written) → localize_map/."""
+    inputs = build_map_stage.Inputs(Scan.open(ctx.scan_root), ctx.upstream(FLOORPLAN))
+    return build_map_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_localize(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The query images (`queries`, else the working scan) localized against the map → localize/."""
     queries = Scan.open(_option_path(options["queries"]) or ctx.scan_root)
-    return query_stage.run(
-        ctx.inputs[LOCALIZE_MAP], queries, ctx.root, config, ctx.progress, strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    inputs = query_stage.Inputs(ctx.inputs[LOCALIZE_MAP], queries)
+    return query_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def _evaluation(
-    ctx: RunContext, options: Options, config: Config, pred: Path | None, report: Callable[[Path], Report]
+    ctx: RunContext, options: Options, config: Config, pred: Path, report: Callable[[Path], Report]
 ) -> StageResult:
     """`report(gt)` written into the entry's eval folder as a stage folder: redone only when the
     prediction, the truth or the keys changed. GT: `options["gt"]`, else the working scan."""
     gt = _option_path(options["gt"]) or ctx.scan_root
-    inputs = list(dict.fromkeys([p for p in (pred, gt) if p is not None]))
+    inputs = list(dict.fromkeys([pred, gt]))
     folder = str(ctx.folder.relative_to(ctx.out))
     with StageOutput(ctx.out, folder, config, inputs=inputs, force=ctx.force) as st:
         if not st.up_to_date:
@@ -170,8 +156,3 @@ def run_evaluation(
     detections) against the truth."""
     pred = next((p for k, p in ctx.inputs.items() if k != SCAN), ctx.scan_root)
     return _evaluation(ctx, options, config, pred, lambda gt: evaluate(pred, gt, config))
-
-
-def run_eval_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """eval.places of the pan policies simulated along the truth scan's trajectory."""
-    return _evaluation(ctx, options, config, None, lambda gt: evaluate_places(gt, config))
