@@ -17,7 +17,7 @@ from pipelines.io.config import resolve_config
 from pipelines.runner.batch import run_batch
 from pipelines.runner.batch_file import load_batch
 from pipelines.synth import synth_stage
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 
 SCANS = 8
 ROUNDS = 2

@@ -40,8 +40,8 @@ def _synth(
 ) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
-    from pipelines.synth.presets import SPEC
+    from pipelines.synth.synth_config import PRESETS as SYNTH_PRESETS
+    from pipelines.synth.synth_config import SPEC
 
     if not scan_files.FRAMES.path(out).exists():
         cfg = resolve_config(

@@ -56,7 +56,7 @@ def _kitchen(tmp: Path) -> tuple[Path, list[str], list[str]]:
 def _synth(tmp: Path) -> tuple[Path, Path]:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS, SPEC
+    from pipelines.synth.synth_config import PRESETS, SPEC
 
     sets = [f"frames={SYNTH_FRAMES}", 'poses="exact"', 'detector="none"', "sessions=2", "change=0.0", *LOOK]
     synth_stage.run(tmp / "home", resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)

@@ -78,8 +78,8 @@ TARGET_FPS = 50.0
 def _synth(out: Path, preset: str, seed: int, overrides: list[str]) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
-    from pipelines.synth.presets import SPEC
+    from pipelines.synth.synth_config import PRESETS as SYNTH_PRESETS
+    from pipelines.synth.synth_config import SPEC
 
     if not out.exists():
         sets = [f"seed={seed}", 'detector="realistic"', 'poses="amcl-like"', *overrides]

@@ -32,8 +32,8 @@ def _synth(out: Path, preset: str, seed: int) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.io.tables.gt import LAYOUT_JSON
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
-    from pipelines.synth.presets import SPEC
+    from pipelines.synth.synth_config import PRESETS as SYNTH_PRESETS
+    from pipelines.synth.synth_config import SPEC
 
     if not LAYOUT_JSON.path(out).exists():
         sets = [f"seed={seed}", "width=160", "height=120", 'detector="none"', "fps=2", "gt_points_per_m2=5"]

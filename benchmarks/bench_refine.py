@@ -43,7 +43,7 @@ TUM = "tum_fr3_long_office_yolo"
 def _synth(out: Path, detector: str, seed: int, fps: float) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS, SPEC
+    from pipelines.synth.synth_config import PRESETS, SPEC
 
     if not FRAMES.path(out).exists():
         sets = [f"seed={seed}", f'detector="{detector}"', f"fps={fps}", "width=640", "height=480"]

@@ -14,11 +14,11 @@ import numpy as np
 import open3d as o3d
 
 from pipelines.io.config import resolve_config
-from pipelines.synth.presets import PRESETS, SPEC
 from pipelines.synth.procedural import generate_layout
 from pipelines.synth.render import Renderer, world_rays
 from pipelines.synth.scene import build_scene
 from pipelines.synth.sensor import sensor_depth
+from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.synth_stage import camera_for
 from pipelines.synth.trajectory import plan_trajectory
 

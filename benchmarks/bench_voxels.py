@@ -53,8 +53,8 @@ ROUNDS = 3
 def _synth(out: Path, preset: str, seed: int) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
-    from pipelines.synth.presets import SPEC
+    from pipelines.synth.synth_config import PRESETS as SYNTH_PRESETS
+    from pipelines.synth.synth_config import SPEC
 
     if not out.exists():
         sets = [f"seed={seed}", 'detector="harsh"', 'poses="amcl-like"', "width=320", "height=240", "fps=2.0"]

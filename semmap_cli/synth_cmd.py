@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from pipelines.io.config import describe, resolve_config
-from pipelines.synth.presets import DEFAULT_PRESET, DETECTORS, POSE_MODELS, PRESETS, SPEC
+from pipelines.synth.synth_config import DEFAULT_PRESET, DETECTORS, POSE_MODELS, PRESETS, SPEC
 from semmap_cli.options import config_options, force_option
 from semmap_cli.ui import Ui, command
 

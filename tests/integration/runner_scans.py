@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pipelines.io.config import resolve_config
 from pipelines.synth import synth_stage
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 
 # 30 frames at 96×72 of the tiny two-room home: a whole pipeline runs in about two seconds.
 TINY = ["frames=30", "width=96", "height=72", "gt_points_per_m2=20.0"]

@@ -15,7 +15,7 @@ from eval.detections import HEADLINE_KEYS, evaluate
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.config import resolve_config
 from pipelines.io.detections import NO_TRACK, Detections, read_detections, write_detections
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 from eval.objects import HEADLINE_KEYS, evaluate
 from pipelines.io.config import resolve_config
 from pipelines.io.tables.objects import OBJECTS
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 

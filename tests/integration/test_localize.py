@@ -17,7 +17,7 @@ from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_reader import Scan
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.synth import synth_stage
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 from tests.localize_cli import cli_json, query_and_evaluate
 
 LOOK = ["appearance_seed=0", "texture_size=4096", "distinct_faces=true"]

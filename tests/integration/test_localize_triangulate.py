@@ -18,7 +18,7 @@ from pipelines.io.scan_writer import ScanWriter
 from pipelines.localize.config import BUILD_CONFIG
 from pipelines.localize.mapdata import load_map
 from pipelines.synth import synth_stage
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 from tests.badinput.helpers import assert_one_line_error, run_cli, snapshot
 from tests.factories import make_scan
 from tests.localize_cli import cli_json, query_and_evaluate

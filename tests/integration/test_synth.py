@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from pipelines.io.config import resolve_config
 from pipelines.io.validate import validate_scan
-from pipelines.synth.presets import PRESETS, SPEC
+from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 

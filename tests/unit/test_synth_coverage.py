@@ -12,10 +12,10 @@ from pipelines.core.camera import PinholeCamera
 from pipelines.io.config import resolve_config
 from pipelines.synth.coverage import CoverageCheck, plan_coverage
 from pipelines.synth.ground_truth import Visibility
-from pipelines.synth.presets import PRESETS, SPEC, keys_table
 from pipelines.synth.procedural import _segments_blocked, generate_layout
 from pipelines.synth.render import Renderer
 from pipelines.synth.scene import STUFF_CEILING, build_scene
+from pipelines.synth.synth_config import PRESETS, SPEC, keys_table
 from pipelines.synth.trajectory import plan_trajectory
 
 CAMERA = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5).scaled(80, 60)

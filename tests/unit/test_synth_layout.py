@@ -14,8 +14,8 @@ from pipelines.io.config import resolve_config
 from pipelines.synth.catalog import CATEGORIES, CLASSES
 from pipelines.synth.coco_labels import COCO_LABELS
 from pipelines.synth.layout import Layout
-from pipelines.synth.presets import PRESETS, SPEC
 from pipelines.synth.procedural import generate_layout
+from pipelines.synth.synth_config import PRESETS, SPEC
 
 
 @functools.cache

@@ -8,8 +8,8 @@ import pytest
 from pipelines.core.pose_uncertainty import nees
 from pipelines.io.config import resolve_config
 from pipelines.synth.pose_noise import noisy_poses
-from pipelines.synth.presets import PRESETS, SPEC
 from pipelines.synth.procedural import generate_layout
+from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.trajectory import plan_trajectory
 
 

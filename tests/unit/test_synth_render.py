@@ -10,11 +10,11 @@ import pytest
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.se3 import transform_points
 from pipelines.io.config import resolve_config
-from pipelines.synth.presets import PRESETS, SPEC
 from pipelines.synth.procedural import generate_layout
 from pipelines.synth.render import Renderer
 from pipelines.synth.scene import STUFF_NONE, build_scene, triangulate_polygon
 from pipelines.synth.sensor import sensor_depth
+from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.trajectory import plan_trajectory
 
 KINECT = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5)

@@ -13,9 +13,9 @@ import pytest
 from pipelines.io.config import resolve_config
 from pipelines.synth.coco_labels import COCO_LABELS
 from pipelines.synth.layout import Layout, SceneObject, layout_problem
-from pipelines.synth.presets import PRESETS, SPEC
 from pipelines.synth.procedural import generate_layout
 from pipelines.synth.sessions import CHANGE_SHARES, MIN_MOVE_M, change_objects
+from pipelines.synth.synth_config import PRESETS, SPEC
 
 
 def _layout(preset: str, seed: int) -> Layout:
