@@ -41,7 +41,7 @@ def run() -> dict:
     try:
         for i in range(SCANS):
             cfg = resolve_config(SPEC, PRESETS, "tiny", overrides=[*SCAN_KEYS, f"seed={100 + i}"])
-            synth_stage.run(root / "scans" / f"s{i}", cfg)
+            synth_stage.run(synth_stage.Inputs(), root / "scans" / f"s{i}", cfg)
         (root / "pipeline.toml").write_text(PIPELINE)
         walls: dict[int, list[float]] = {1: [], 2: []}
         busy: dict[int, list[float]] = {1: [], 2: []}  # the scans' own seconds, summed

@@ -56,7 +56,7 @@ def _synth(
                 f"height={height}",
             ],
         )
-        synth_stage.run(out, cfg, overwrite=True)
+        synth_stage.run(synth_stage.Inputs(), out, cfg, force=True)
     return out
 
 

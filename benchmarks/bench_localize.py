@@ -59,7 +59,9 @@ def _synth(tmp: Path) -> tuple[Path, Path]:
     from pipelines.synth.synth_config import PRESETS, SPEC
 
     sets = [f"frames={SYNTH_FRAMES}", 'poses="exact"', 'detector="none"', "sessions=2", "change=0.0", *LOOK]
-    synth_stage.run(tmp / "home", resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
+    synth_stage.run(
+        synth_stage.Inputs(), tmp / "home", resolve_config(SPEC, PRESETS, "home3", overrides=sets), force=True
+    )
     return tmp / "home" / "session1", tmp / "home" / "session2"
 
 

@@ -37,7 +37,9 @@ def _synth(out: Path, preset: str, seed: int) -> Path:
 
     if not LAYOUT_JSON.path(out).exists():
         sets = [f"seed={seed}", "width=160", "height=120", 'detector="none"', "fps=2", "gt_points_per_m2=5"]
-        synth_stage.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets), overwrite=True)
+        synth_stage.run(
+            synth_stage.Inputs(), out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets), force=True
+        )
     return out
 
 

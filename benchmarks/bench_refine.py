@@ -47,7 +47,9 @@ def _synth(out: Path, detector: str, seed: int, fps: float) -> Path:
 
     if not FRAMES.path(out).exists():
         sets = [f"seed={seed}", f'detector="{detector}"', f"fps={fps}", "width=640", "height=480"]
-        synth_stage.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
+        synth_stage.run(
+            synth_stage.Inputs(), out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), force=True
+        )
     return out
 
 

@@ -58,7 +58,9 @@ def _synth(out: Path, preset: str, seed: int) -> Path:
 
     if not out.exists():
         sets = [f"seed={seed}", 'detector="harsh"', 'poses="amcl-like"', "width=320", "height=240", "fps=2.0"]
-        synth_stage.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets))
+        synth_stage.run(
+            synth_stage.Inputs(), out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets)
+        )
     return out
 
 

@@ -78,9 +78,9 @@ def synth(
         "change": change,
     }
     config = resolve_config(SPEC, PRESETS, preset, config_file, overrides, values=flags)
-    from pipelines.synth.synth_stage import run  # the renderer stack loads only when synth runs
+    from pipelines.synth import synth_stage  # the renderer stack loads only when synth runs
 
-    result = run(out, config, ui.progress(), overwrite=force)
+    result = synth_stage.run(synth_stage.Inputs(), out, config, ui.progress(), force=force)
     summary = {"out": str(result.out_dir), **result.counts}
     for s in summary["sessions"]:
         ui.table(

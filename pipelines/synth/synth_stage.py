@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ from pipelines.synth.scene import build_scene
 from pipelines.synth.sensor import sensor_depth
 from pipelines.synth.sessions import change_objects
 
+STAGE = "synth"
 KINECT = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5, 1000.0)
 
 
@@ -50,9 +52,24 @@ def load_layout(config: dict) -> Layout:
     return generate_layout(config, seed)
 
 
-def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite: bool = False) -> StageResult:
-    """Generate the scan(s) at `out`; its counts are the summary (layout sizes and, per session, counts,
-    timings, path), its timings_s the total."""
+@dataclass(frozen=True)
+class Inputs:
+    """synth reads no artifact. The layout file it may render stays the configuration key `layout`: it is
+    recorded with the configuration in scan.json's `source`, and config files and `--set` set it."""
+
+
+def run(
+    inputs: Inputs,
+    out_dir: Path,
+    config: dict,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+    force: bool = False,
+) -> StageResult:
+    """Generate the scan(s) at `out_dir` (`force`: replace it if it exists); its counts are the summary
+    (layout sizes and, per session, counts, timings, path), its timings_s the total. `strict` changes
+    nothing: synth has no input frames that could be broken."""
     t0 = time.perf_counter()
     progress = progress or SilentProgress()
     seed = int(config["seed"])
@@ -61,8 +78,8 @@ def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite:
     if config["sessions"] == 2:
         changed, changes = change_objects(layout, float(config["change"]), seed + 1)
         sessions.append((2, changed, changes))
-    out = Path(out)
-    context = atomic_directory(out, overwrite=overwrite) if len(sessions) > 1 else nullcontext(out)
+    out = Path(out_dir)
+    context = atomic_directory(out, overwrite=force) if len(sessions) > 1 else nullcontext(out)
     summary: dict = {
         "layout": layout.name,
         "rooms": len(layout.rooms),
@@ -83,10 +100,10 @@ def run(out: Path, config: dict, progress: Progress | None = None, *, overwrite:
                     session,
                     changes,
                     progress,
-                    overwrite=overwrite and len(sessions) == 1,
+                    overwrite=force and len(sessions) == 1,
                 )
             )
-    return StageResult("synth", out, summary, {"total": round(time.perf_counter() - t0, 3)})
+    return StageResult(STAGE, out, summary, {"total": round(time.perf_counter() - t0, 3)})
 
 
 def _session(

@@ -18,7 +18,9 @@ stages = ["floorplan", "eval-floorplan", "refine-detections", "eval-detections"]
 
 def synth_scan(path: Path, seed: int) -> Path:
     """A tiny synthetic scan with exact ground truth at `path`."""
-    synth_stage.run(path, resolve_config(SPEC, PRESETS, "tiny", overrides=[*TINY, f"seed={seed}"]))
+    synth_stage.run(
+        synth_stage.Inputs(), path, resolve_config(SPEC, PRESETS, "tiny", overrides=[*TINY, f"seed={seed}"])
+    )
     return path
 
 

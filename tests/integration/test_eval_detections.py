@@ -15,8 +15,8 @@ from eval.detections import HEADLINE_KEYS, evaluate
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.config import resolve_config
 from pipelines.io.detections import NO_TRACK, Detections, read_detections, write_detections
+from pipelines.synth import synth_stage
 from pipelines.synth.synth_config import PRESETS, SPEC
-from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 
 W, H = 160, 120
@@ -31,7 +31,9 @@ def scans(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out = {}
     for preset in ("clean", "harsh"):
         sets = [f"width={W}", f"height={H}", "frames=30", f"detector='{preset}'", "gt_points_per_m2=20.0"]
-        run(root / preset, resolve_config(SPEC, PRESETS, "home3", overrides=sets))
+        synth_stage.run(
+            synth_stage.Inputs(), root / preset, resolve_config(SPEC, PRESETS, "home3", overrides=sets)
+        )
         out[preset] = root / preset
     return out
 

@@ -19,8 +19,8 @@ from click.testing import CliRunner
 from eval.objects import HEADLINE_KEYS, evaluate
 from pipelines.io.config import resolve_config
 from pipelines.io.tables.objects import OBJECTS
+from pipelines.synth import synth_stage
 from pipelines.synth.synth_config import PRESETS, SPEC
-from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 
 STABLE_KEYS = {"box", "duplicate_rate", "class_accuracy", "point", "longterm", "per_class", "counts"}
@@ -33,7 +33,11 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Two sessions of one home (objects moved, removed and added in between), truth only."""
     root = tmp_path_factory.mktemp("eval_obj") / "home"
     sets = ["width=160", "height=120", "frames=40", "detector='none'", "gt_points_per_m2=40.0"]
-    run(root, resolve_config(SPEC, PRESETS, "home3", overrides=[*sets, "sessions=2", "change=0.25"]))
+    synth_stage.run(
+        synth_stage.Inputs(),
+        root,
+        resolve_config(SPEC, PRESETS, "home3", overrides=[*sets, "sessions=2", "change=0.25"]),
+    )
     return root
 
 

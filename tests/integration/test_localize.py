@@ -26,7 +26,9 @@ LOOK = ["appearance_seed=0", "texture_size=4096", "distinct_faces=true"]
 def _synth(out: Path, seed: int, frames: int, sessions: int) -> None:
     sets = [f"seed={seed}", f"frames={frames}", "width=320", "height=240", 'poses="exact"', 'detector="none"',
             f"sessions={sessions}", "change=0.0", *LOOK]  # fmt: skip
-    synth_stage.run(out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), overwrite=True)
+    synth_stage.run(
+        synth_stage.Inputs(), out, resolve_config(SPEC, PRESETS, "home3", overrides=sets), force=True
+    )
 
 
 @pytest.fixture(scope="module")

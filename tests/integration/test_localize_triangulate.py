@@ -42,7 +42,12 @@ def without_depth(src: Path, dst: Path) -> Path:
 @pytest.fixture(scope="module")
 def home(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("tri")
-    synth_stage.run(root / "home", resolve_config(SPEC, PRESETS, "home3", overrides=SYNTH), overwrite=True)
+    synth_stage.run(
+        synth_stage.Inputs(),
+        root / "home",
+        resolve_config(SPEC, PRESETS, "home3", overrides=SYNTH),
+        force=True,
+    )
     without_depth(root / "home" / "session1", root / "nodepth")
     root.joinpath("build.json").write_text(
         json.dumps(cli_json("localize", "build-map", root / "nodepth", root / "map"))

@@ -11,8 +11,8 @@ from click.testing import CliRunner
 
 from pipelines.io.config import resolve_config
 from pipelines.io.validate import validate_scan
+from pipelines.synth import synth_stage
 from pipelines.synth.synth_config import PRESETS, SPEC
-from pipelines.synth.synth_stage import run
 from semmap_cli.main import cli
 
 LOW_RES = ["width=64", "height=48", "detector='none'", "gt_points_per_m2=20.0"]
@@ -22,7 +22,7 @@ LOW_RES = ["width=64", "height=48", "detector='none'", "gt_points_per_m2=20.0"]
 def test_every_preset_validates(tmp_path: Path, preset: str) -> None:
     for poses in ("exact", "amcl-like", "drifting"):
         cfg = resolve_config(SPEC, PRESETS, preset, overrides=[*LOW_RES, "frames=4", f"poses='{poses}'"])
-        run(tmp_path / poses, cfg)
+        synth_stage.run(synth_stage.Inputs(), tmp_path / poses, cfg)
         report = validate_scan(tmp_path / poses)
         assert report.valid, report.problems
         assert report.summary["pose_cov_present"] == (poses != "exact")
@@ -39,7 +39,7 @@ def test_everything_is_seen(tmp_path: Path, preset: str) -> None:
     cfg = resolve_config(
         SPEC, PRESETS, preset, overrides=[*LOW_RES, "width=160", "height=120", "poses='exact'"]
     )
-    summary = run(tmp_path / preset, cfg).counts
+    summary = synth_stage.run(synth_stage.Inputs(), tmp_path / preset, cfg).counts
     seen = json.loads((tmp_path / preset / "gt" / "visibility.json").read_text())
     for kind in ("walls", "openings", "objects", "floors", "ceilings"):
         unseen = [k for k, v in seen[kind].items() if v == 0]
