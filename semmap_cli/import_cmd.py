@@ -118,8 +118,8 @@ def import_scan(
     if not src.exists():
         raise ConfigError(src, "source folder does not exist")
     t0 = time.perf_counter()
-    options = ImportOptions(stride, max_frames, link, pose_sigma, strict, force)
-    counts = import_stage.run(src, fmt, dst, config, options, ui.progress()).counts
+    inputs = import_stage.Inputs(src, fmt, ImportOptions(stride, max_frames, link, pose_sigma))
+    counts = import_stage.run(inputs, dst, config, ui.progress(), strict=strict, force=force).counts
     elapsed = time.perf_counter() - t0
     camera = ScanMeta.load(dst / SCAN_JSON).camera
     ui.table(

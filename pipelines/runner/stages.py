@@ -52,12 +52,10 @@ def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult
     """SOURCE (a dataset folder of `options["format"]`) → scan/; import/ holds the manifest
     (import_stage.run: skipped when up to date)."""
     sigma = tuple(options["pose_sigma"]) or None
-    opts = ImportOptions(
-        options["stride"], options["max_frames"] or None, options["link"], sigma, ctx.strict, True
-    )
+    opts = ImportOptions(options["stride"], options["max_frames"] or None, options["link"], sigma)
     return import_stage.run(
-        ctx.source, options["format"], ctx.folder, config, opts, ctx.progress, manifest_root=ctx.root,
-        record=options, force=ctx.force,
+        import_stage.Inputs(ctx.source, options["format"], opts), ctx.folder, config, ctx.progress,
+        strict=ctx.strict, force=ctx.force, manifest_root=ctx.root,
     )  # fmt: skip
 
 

@@ -24,20 +24,20 @@ def test_import_skips_when_up_to_date(tmp_path: Path) -> None:
     src = _tum_dataset(tmp_path / "rgbd_dataset_freiburg1_rgbonly", depth=False)
     config = resolve_config(IMPORTERS["tum"].CONFIG)
     out, dst = tmp_path / "out", tmp_path / "out" / "scan"
-    opts = ImportOptions(force=True)
 
-    def run(record: dict, **kw) -> bool:
-        result = import_stage.run(src, "tum", dst, config, opts, manifest_root=out, record=record, **kw)
+    def run(stride: int, **kw) -> bool:
+        inputs = import_stage.Inputs(src, "tum", ImportOptions(stride=stride))
+        result = import_stage.run(inputs, dst, config, manifest_root=out, **kw)
         assert result.counts["frames"] > 0 and dst.is_dir()
         return result.skipped
 
-    assert not run({"format": "tum", "stride": 1})
-    assert run({"format": "tum", "stride": 1})
-    assert not run({"format": "tum", "stride": 2})  # the entry's keys changed
-    assert not run({"format": "tum", "stride": 2}, force=True)
-    assert run({"format": "tum", "stride": 2})
+    assert not run(1)
+    assert run(1)
+    assert not run(2)  # the options changed
+    assert not run(2, force=True)
+    assert run(2)
     shutil.rmtree(dst)
-    assert not run({"format": "tum", "stride": 2})  # the scan is gone
+    assert not run(2)  # the scan is gone
 
 
 @pytest.mark.real_data

@@ -90,7 +90,7 @@ class SourceScan:
     detections: Detections | None = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class ImportOptions:
     """The options every importer takes (`semmap import --help`)."""
 
@@ -98,8 +98,6 @@ class ImportOptions:
     max_frames: int | None = None
     link: bool = False
     pose_sigma: tuple[float, float] | None = None  # (metres, degrees)
-    strict: bool = False
-    force: bool = False
 
 
 def pose_sigma_covariance(trans_m: float, rot_deg: float) -> np.ndarray:
@@ -108,9 +106,16 @@ def pose_sigma_covariance(trans_m: float, rot_deg: float) -> np.ndarray:
 
 
 def import_scan(
-    src: SourceScan, dst: Path, options: ImportOptions, progress: Progress | None = None
+    src: SourceScan,
+    dst: Path,
+    options: ImportOptions,
+    progress: Progress | None = None,
+    *,
+    strict: bool = False,
+    force: bool = False,
 ) -> dict[str, Any]:
-    """Convert a parsed dataset into a scan folder at dst; returns counts for the summary."""
+    """Convert a parsed dataset into a scan folder at dst (`force`: replace it if it exists; `strict`:
+    fail on the first broken frame instead of skipping it); returns counts for the summary."""
     progress = progress or SilentProgress()
     frames = src.frames[:: max(1, options.stride)]
     if options.max_frames is not None:
@@ -120,7 +125,7 @@ def import_scan(
     skipped: list[BrokenFrameError] = []
 
     def skip(exc: BrokenFrameError) -> None:
-        if options.strict:
+        if strict:
             raise exc
         skipped.append(exc)
         progress.warn(f"skipping frame {exc.frame}: {exc}")
@@ -150,7 +155,7 @@ def import_scan(
     progress.start(len(frames), f"importing {src.name}")
     workers = default_workers()
     with (
-        ScanWriter(dst, meta, overwrite=options.force, link=options.link) as writer,
+        ScanWriter(dst, meta, overwrite=force, link=options.link) as writer,
         ThreadPoolExecutor(workers) as pool,
     ):
         for f, fut in zip(

@@ -6,6 +6,7 @@ it when up to date."""
 from __future__ import annotations
 
 import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -15,35 +16,46 @@ from pipelines.io.importers.common import INPUTS, OUTPUTS, ImportOptions, import
 from pipelines.io.stage import Progress, StageResult
 
 STAGE = "import"
-__all__ = ["INPUTS", "OUTPUTS", "STAGE", "run"]
+__all__ = ["INPUTS", "OUTPUTS", "STAGE", "Inputs", "run"]
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """The dataset folder `source`, its `format` (a key of IMPORTERS) and the frame selection and pose
+    options every importer takes; the format's own keys are the stage's configuration."""
+
+    source: Path
+    format: str
+    options: ImportOptions = field(default_factory=ImportOptions)
 
 
 def run(
-    source: Path,
-    fmt: str,
-    dst: Path,
+    inputs: Inputs,
+    out_dir: Path,
     config: dict[str, Any],
-    options: ImportOptions,
     progress: Progress | None = None,
     *,
-    manifest_root: Path | None = None,
-    record: dict[str, Any] | None = None,
+    strict: bool = False,
     force: bool = False,
+    manifest_root: Path | None = None,
 ) -> StageResult:
-    """Import the dataset folder `source` of format `fmt` into the scan folder `dst`; counts as
-    import_scan's, timings_s the total.
+    """Import `inputs.source` into the scan folder `out_dir`; counts as import_scan's, timings_s the total.
 
-    With `manifest_root` (a pipeline's OUT), the run is recorded in manifest_root/import/: skipped when
-    the source folder, `record` (the keys of the pipeline entry) and `config` are unchanged and `dst`
-    still exists; redone otherwise and with `force` (`options.force` is whether `dst` may be replaced)."""
-    source, dst = Path(source), Path(dst)
+    Without `manifest_root` (`semmap import`), `force` is whether an existing `out_dir` may be replaced.
+    With it (a pipeline's OUT), the run is recorded in manifest_root/import/: skipped when the source
+    folder, the format, the options and `config` are unchanged and `out_dir` still exists; redone
+    otherwise and with `force` (replacing `out_dir`)."""
+    source, dst = Path(inputs.source), Path(out_dir)
+    importer = IMPORTERS[inputs.format]
     if manifest_root is None:
         t0 = time.perf_counter()
-        counts = import_scan(IMPORTERS[fmt].open_source(source, config), dst, options, progress)
+        src = importer.open_source(source, config)
+        counts = import_scan(src, dst, inputs.options, progress, strict=strict, force=force)
         return StageResult(STAGE, dst, counts, {"total": round(time.perf_counter() - t0, 3)})
     force = force or not dst.is_dir()
-    fingerprint = {**(record or {}), **config}
+    fingerprint = {"format": inputs.format, **asdict(inputs.options), **config}
     with StageOutput(manifest_root, STAGE, fingerprint, inputs=[source], force=force) as st:
         if not st.up_to_date:
-            st.counts.update(import_scan(IMPORTERS[fmt].open_source(source, config), dst, options, progress))
+            src = importer.open_source(source, config)
+            st.counts.update(import_scan(src, dst, inputs.options, progress, strict=strict, force=True))
     return st.result
