@@ -83,7 +83,9 @@ def _synth(out: Path, preset: str, seed: int, overrides: list[str]) -> Path:
 
     if not out.exists():
         sets = [f"seed={seed}", 'detector="realistic"', 'poses="amcl-like"', *overrides]
-        synth_stage.run(out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets))
+        synth_stage.run(
+            synth_stage.Inputs(), out, resolve_config(SPEC, SYNTH_PRESETS, preset, overrides=sets)
+        )
     return out
 
 
@@ -167,13 +169,15 @@ def _refined(scan: Path) -> tuple[Path, dict]:
 
 def _refined_detections(scan: Path) -> Path:
     """`semmap refine-detections SCAN SCAN-refdet` (kept when it exists, default preset): its OUT."""
+    from pipelines.detections import refine_detections_stage
     from pipelines.detections.refine_detections_config import CONFIG
-    from pipelines.detections.refine_detections_stage import run
     from pipelines.io.config import resolve_config
+    from pipelines.io.inputs import DetectionsSource
     from pipelines.io.scan_reader import Scan
 
     out = scan.parent / f"{scan.name}-refdet"
-    run(Scan.open(scan), out, resolve_config(CONFIG))
+    inputs = refine_detections_stage.Inputs(Scan.open(scan), DetectionsSource.of_scan(scan))
+    refine_detections_stage.run(inputs, out, resolve_config(CONFIG))
     return out
 
 

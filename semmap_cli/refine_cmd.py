@@ -45,12 +45,14 @@ def refine_detections(
     strict: bool,
     ui: Ui,
 ) -> None:
-    from pipelines.detections.refine_detections_stage import run  # the refinement loads only when it runs
+    from pipelines.detections import refine_detections_stage  # the refinement loads only when it runs
+    from pipelines.io.inputs import DetectionsSource
     from pipelines.io.scan_reader import Scan
 
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides)
     opened = Scan.open(scan)
-    result = run(opened, out, config, ui.progress(), strict=strict, force=force)
+    inputs = refine_detections_stage.Inputs(opened, DetectionsSource.of_scan(opened.root))
+    result = refine_detections_stage.run(inputs, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"refined detections of {opened.meta.name}",

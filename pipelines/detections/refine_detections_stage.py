@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ from pipelines.io.detections import (
     write_detections,
 )
 from pipelines.io.frames import FrameLoop, tick
-from pipelines.io.inputs import DETECTIONS, SCAN, SCAN_DETECTIONS, Input
+from pipelines.io.inputs import DETECTIONS, SCAN, SCAN_DETECTIONS, DetectionsSource, Input
 from pipelines.io.masks import link_or_copy, mask_name, read_mask, write_mask
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -42,18 +43,26 @@ INPUTS = (Input(SCAN), Input(SCAN_DETECTIONS))
 OUTPUTS = (DETECTIONS,)  # OUT/detections/: objects and floorplan read it when it is in their pipeline
 
 
-def load_input(scan: Scan) -> Detections:
-    """The scan's detections, checked against its frames; BadInputError names the file otherwise."""
-    path = scan.detections_path
-    missing = "the scan has no detections to refine"
-    return read_scan_detections(path, len(scan.meta.labels), scan.frame_ids, missing)
+@dataclass(frozen=True)
+class Inputs:
+    """The scan (frames, poses, depth) and the detections to refine: its own (DetectionsSource.of_scan)
+    or another table whose mask paths are relative to its folder."""
+
+    scan: Scan
+    detections: DetectionsSource
+
+
+def load_input(inputs: Inputs) -> Detections:
+    """The detections, checked against the scan's frames; BadInputError names the file otherwise."""
+    scan, missing = inputs.scan, "the scan has no detections to refine"
+    return read_scan_detections(inputs.detections.table, len(scan.meta.labels), scan.frame_ids, missing)
 
 
 class _Writer:
     """Collects the output rows frame by frame and places their masks into the output folder."""
 
-    def __init__(self, scan: Scan, out: Path, n_entries: int):
-        self.scan, self.out, self.n_entries = scan, out, n_entries
+    def __init__(self, scan: Scan, source: DetectionsSource, out: Path, n_entries: int):
+        self.source, self.out, self.n_entries = source, out, n_entries
         self.labels = [*scan.meta.labels, "other"]
         self.size = (scan.camera.width, scan.camera.height)
         self.chunks: dict[int, Detections] = {}
@@ -68,7 +77,7 @@ class _Writer:
         if warped is not None:
             write_mask(self.out / name, warped.full(*self.size))
         else:
-            link_or_copy(self.scan.root / source, self.out / name)
+            link_or_copy(self.source.mask_path(source), self.out / name)
         return name
 
     def add(self, frame: int, rows: list[OutputRow], things: Detections, stuff: Detections) -> None:
@@ -119,28 +128,31 @@ class _Writer:
 
 
 def run(
-    scan: Scan,
-    out_root: str | Path,
+    inputs: Inputs,
+    out_dir: Path,
     config: dict,
     progress: Progress | None = None,
     *,
     strict: bool = False,
     force: bool = False,
 ) -> StageResult:
-    """Refine the detections of `scan` into OUT/detections/ (skipped when up to date unless `force`)."""
+    """Refine the detections of the scan into out_dir/detections/ (skipped when up to date unless
+    `force`)."""
     progress = progress or SilentProgress()
-    dets = load_input(scan)
+    scan, source = inputs.scan, inputs.detections
+    dets = load_input(inputs)
     use_depth = config["depth"] == "auto" and scan.has_depth
     both = config["direction"] == "both"
-    with StageOutput(out_root, STAGE, config, inputs=[scan.root], force=force) as st:
+    read = list(dict.fromkeys([scan.root, source.root]))  # the scan's own detections: the scan alone
+    with StageOutput(out_dir, STAGE, config, inputs=read, force=force) as st:
         if st.up_to_date:
             return st.result
-        writer = _Writer(scan, st.dir, dets.n_entries)
+        writer = _Writer(scan, source, st.dir, dets.n_entries)
         total = len(scan) * (2 if both else 1)
         loop = FrameLoop(
             scan, progress, "refining detections", config["max_skipped_share"], strict=strict, total=total
         )
-        passes = _Passes(scan, dets, use_depth, loop)
+        passes = _Passes(scan, source, dets, use_depth, loop)
         with loop:
             refiner = Refiner(scan.camera, config)
             if both:
@@ -182,8 +194,10 @@ class _Passes:
     input masks read per frame; the frames refined (`done`) and the time of each step (`timings`)
     accumulate over the passes."""
 
-    def __init__(self, scan: Scan, dets: Detections, use_depth: bool, loop: FrameLoop):
-        self.scan, self.dets, self.use_depth, self.loop = scan, dets, use_depth, loop
+    def __init__(
+        self, scan: Scan, source: DetectionsSource, dets: Detections, use_depth: bool, loop: FrameLoop
+    ):
+        self.scan, self.source, self.dets, self.use_depth, self.loop = scan, source, dets, use_depth, loop
         self.by_frame = dets.by_frame()
         self.timings: dict[str, float] = defaultdict(float)
         self.done: set[int] = set()
@@ -191,12 +205,12 @@ class _Passes:
     def run(self, refiner: Refiner, indices: Sequence[int], consume: Consume) -> None:
         """Refine the frames at `indices` in that order; `consume` gets each frame's rows, its thing and
         stuff detections (it accounts its own time in `timings`)."""
-        scan, W, H, empty = self.scan, self.scan.camera.width, self.scan.camera.height, np.zeros(0, np.int64)
+        W, H, empty = self.scan.camera.width, self.scan.camera.height, np.zeros(0, np.int64)
         for frame in self.loop.frames(rgb=False, depth=self.use_depth, indices=indices):
             t = time.perf_counter()
             things, stuff = _split(self.dets.select(self.by_frame.get(frame.frame, empty)))
             masks = [
-                None if m == NO_MASK else crop_mask(read_mask(scan.root / m, W, H), b)
+                None if m == NO_MASK else crop_mask(read_mask(self.source.mask_path(m), W, H), b)
                 for m, b in zip(things.mask, things.box, strict=True)
             ]
             t = tick(self.timings, "masks_read", t)

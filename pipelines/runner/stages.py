@@ -20,7 +20,7 @@ from pipelines.floorplan import floorplan_stage
 from pipelines.io.artifacts import StageOutput
 from pipelines.io.importers import import_stage
 from pipelines.io.importers.common import ImportOptions
-from pipelines.io.inputs import DETECTIONS, SCAN
+from pipelines.io.inputs import DETECTIONS, SCAN, DetectionsSource
 from pipelines.io.scan_format import FRAMES_PARQUET
 from pipelines.io.scan_reader import Scan
 from pipelines.io.stage import StageResult
@@ -83,9 +83,11 @@ def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult
 
 
 def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The working scan's detections refined → detections/ (as `semmap refine-detections`)."""
     scan = Scan.open(ctx.scan_root)
+    inputs = refine_detections_stage.Inputs(scan, DetectionsSource.of_scan(scan.root))
     return refine_detections_stage.run(
-        scan, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force
+        inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force
     )
 
 
