@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.common import median, require_data
+from pipelines.detections import detect_stage
 from pipelines.detections.detect_config import CONFIG
-from pipelines.detections.detect_stage import run as detect
 from pipelines.io.config import resolve_config
 from pipelines.io.importers import IMPORTERS
 from pipelines.io.importers.common import ImportOptions, import_scan
@@ -62,7 +62,8 @@ def run() -> dict[str, Any]:
             for name in names:
                 path, arch, sets = MODELS[name]
                 config = resolve_config(CONFIG, overrides=sets)
-                res = detect(Scan.open(dst), data / path, arch, config)
+                inputs = detect_stage.Inputs(Scan.open(dst), data / path, arch)
+                res = detect_stage.run(inputs, dst, config, force=True)  # every round is timed
                 results[name].append(res.counts | {"timings_s": res.timings_s})
     frames = results["yolox_nano_416"][0]["frames"]
     floor_fps = median(floor)

@@ -35,7 +35,9 @@ entry of SCAN (frames, images, gt/), so every stage reads it as it reads SCAN; -
 existing OUT. Thing rows of an earlier detections.parquet are replaced; its stuff rows (wall, floor,
 ceiling masks) are kept. The model's classes map onto scan.json's labels by name (the model's labels
 become the scan's when it has none); the detector and its time per frame are recorded in scan.json.
-Nothing changes unless the whole run succeeds. Models and architectures: docs/detect.md.
+Nothing changes unless the whole run succeeds. The run is recorded in detect/ of the folder written
+(SCAN or OUT): a rerun with the same model, arch, labels, configuration and frames is skipped (--force
+redoes it). Models and architectures: docs/detect.md.
 
 {presets_and_keys(PRESETS, CONFIG, "docs/detect.md")}
 
@@ -80,19 +82,18 @@ def detect(
     strict: bool,
     ui: Ui,
 ) -> None:
-    from pipelines.detections.detect_stage import run  # onnxruntime loads only when detect runs
+    from pipelines.detections import detect_stage  # onnxruntime loads only when detect runs
     from pipelines.io.scan_reader import Scan
 
     flags = {"batch": batch, "score_min": score_min, "device": device}
     config = resolve_config(CONFIG, PRESETS, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
-    progress = ui.progress()
-    result = run(
-        opened, model, arch, config, progress, labels=labels_file, strict=strict, out_dir=out, force=force
-    )
+    inputs = detect_stage.Inputs(opened, model, arch, labels_file)
+    result = detect_stage.run(inputs, out or scan, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
-    ui.table(
-        f"detections of {opened.meta.name} → {result.out_dir}",
+    ui.stage_summary(
+        f"detections of {opened.meta.name}",
+        result,
         [
             ("model", f"{model.name} ({arch})"),
             ("frames", f"{c['frames']} ({c['skipped_frames']} skipped)"),
@@ -104,4 +105,3 @@ def detect(
             ("time (s)", t["total"]),
         ],
     )
-    ui.print_json(result.to_json())

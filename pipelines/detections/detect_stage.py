@@ -6,6 +6,8 @@ Frames are decoded ahead in the reader's threads, run through the detector `batc
 masks are encoded to PNG in a small thread pool, so only the rows of the table are held (memory flat in
 the scan's length). Everything is written into a hidden folder inside the scan and swapped in at the
 end (or into a hidden folder that becomes OUT): an error or Ctrl-C leaves the scan exactly as it was.
+The run's manifest goes to the output's `detect/` (in a pipeline, OUT/detect/): an unchanged rerun is
+skipped.
 
 Stuff rows of an earlier detections.parquet (the wall, floor and ceiling masks of a panoptic source) are
 kept, renumbered after the frame's new things, with their masks: the floor plan's wall masks survive a
@@ -24,7 +26,7 @@ from collections import defaultdict
 from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -37,7 +39,7 @@ from pipelines.detections.runners import open_detector
 from pipelines.detections.runners.common import Detector, Kept, class_probs
 from pipelines.detections.runners.labels import label_map
 from pipelines.errors import BadInputError
-from pipelines.io.artifacts import StageOutput
+from pipelines.io.artifacts import StageOutput, is_up_to_date
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.detections import NO_MASK, STUFF, THING, Detections, read_detections, write_detections
 from pipelines.io.frames import FrameLoop, tick
@@ -214,8 +216,8 @@ def swap_in(staging: Path, root: Path) -> None:
 @contextmanager
 def output_folder(root: Path, out: Path, force: bool) -> Iterator[Path]:
     """The folder the new files go to: staged inside the scan and swapped in (`out` is the scan), or
-    staged as the new scan folder `out`, which also gets a symlink to every other entry of the scan and
-    replaces an existing `out` only with `force`."""
+    staged as the new scan folder `out`, which also gets a symlink to every other entry of the scan (but
+    the scan's own detect/ record) and replaces an existing `out` only with `force`."""
     if out.exists() and out.resolve() == root.resolve():
         with staging_folder(root) as tmp:
             yield tmp
@@ -225,7 +227,7 @@ def output_folder(root: Path, out: Path, force: bool) -> Iterator[Path]:
         (tmp / MASKS_DIR).mkdir()
         yield tmp
         for entry in root.iterdir():
-            replaced = entry.name in (MASKS_DIR, DETECTIONS_PARQUET, SCAN_JSON)
+            replaced = entry.name in (MASKS_DIR, DETECTIONS_PARQUET, SCAN_JSON, STAGE)  # STAGE: its record
             if not replaced and not entry.name.startswith("."):
                 os.symlink(entry.resolve(), tmp / entry.name)
 
@@ -263,64 +265,77 @@ def _frame_loop(scan: Scan, fd: FrameDetector, progress: Progress, strict: bool)
     return frames, loop
 
 
+@dataclass(frozen=True)
+class Inputs:
+    """The scan to detect in, the detector's ONNX `model`, its architecture `arch` and its class-name file
+    `labels` (None: COCO's 80)."""
+
+    scan: Scan
+    model: Path
+    arch: str
+    labels: Path | None = None
+
+
 def run(
-    scan: Scan,
-    model: Path,
-    arch: str,
+    inputs: Inputs,
+    out_dir: Path,
     config: dict[str, Any],
     progress: Progress | None = None,
     *,
-    labels: Path | None = None,
     strict: bool = False,
-    out_dir: Path | None = None,
     force: bool = False,
     manifest_root: Path | None = None,
-    record: dict[str, Any] | None = None,
 ) -> StageResult:
-    """Detect objects in every frame of `scan` with `model` (architecture `arch`), replacing the scan's
-    thing detections, or writing them into the new scan folder `out_dir` (`force`: replace it if it
-    exists); `labels` is the model's class-name file (default: COCO's 80).
+    """Detect objects in every frame of the scan, replacing its thing detections (`out_dir` is the scan),
+    or writing them into the new scan folder `out_dir` (replaced if it exists only with `force`).
 
-    With `manifest_root` (a pipeline's OUT), the run is recorded in manifest_root/detect/ and skipped
-    when up to date: its input fingerprint covers the scan's frames, images and depth, the model and the
-    labels file but not the detections it replaces, its configuration fingerprint `record` (the keys of
-    the pipeline entry) and `config`. It is redone when the output has no detections.parquet (a rerun
-    of refine-poses rewrote the working scan), and with `force`."""
-    if manifest_root is None:
-        return _detect(scan, model, arch, config, progress, labels, strict, out_dir, force)
-    model = Path(model)
-    out = scan.root if out_dir is None else Path(out_dir)
-    root = scan.root
-    inputs = [
+    The run is recorded in manifest_root/detect/ (default: out_dir/detect/, a stage folder, so the scan's
+    input fingerprint ignores it; a pipeline passes its OUT) and skipped when up to date: its input
+    fingerprint covers the scan's frames, images and depth, the model and the labels file but not the
+    detections it replaces; its configuration fingerprint the model, arch and labels paths and `config`.
+    It is redone when out_dir has no detections.parquet (a rerun of refine-poses rewrote the working
+    scan), and with `force`. The result's out_dir is out_dir, in a pipeline the record's folder."""
+    out = Path(out_dir)
+    record_root = out if manifest_root is None else Path(manifest_root)
+    root, model, labels = inputs.scan.root, Path(inputs.model), inputs.labels
+    files = [
         p for p in (root / FRAMES_PARQUET, root / "rgb", root / "depth", model, labels) if p and p.exists()
     ]
-    force = force or not (out / DETECTIONS_PARQUET).is_file()
-    fingerprint = {**(record or {}), **config}
-    with StageOutput(manifest_root, STAGE, fingerprint, inputs=inputs, force=force) as st:
-        if st.up_to_date:
-            return st.result
-        result = _detect(scan, model, arch, config, progress, labels, strict, out_dir, True)
-        st.counts.update(result.counts)
-        st.warnings.extend(result.warnings)
-    return st.result
+    record = {
+        "model": str(model.absolute()),
+        "arch": inputs.arch,
+        "labels": "" if labels is None else str(Path(labels).absolute()),
+        **config,
+    }
+    redo = force or not (out / DETECTIONS_PARQUET).is_file()
+    # A new scan folder holding its own record: made (atomically, as a whole) before the record goes in.
+    new_folder = record_root == out and not (out.exists() and out.resolve() == root.resolve())
+    result = None
+    if new_folder and (redo or not is_up_to_date(record_root, STAGE, record, inputs=files)):
+        result = _detect(inputs, out, config, progress, strict, force)
+        redo = True
+    with StageOutput(record_root, STAGE, record, inputs=files, force=redo) as st:
+        if not st.up_to_date:
+            if result is None:
+                result = _detect(inputs, out, config, progress, strict, force)
+            st.counts.update(result.counts)
+            st.timings_s.update(result.timings_s)
+            st.warnings.extend(result.warnings)
+    return st.result if manifest_root is not None else replace(st.result, out_dir=out)
 
 
 def _detect(
-    scan: Scan,
-    model: Path,
-    arch: str,
+    inputs: Inputs,
+    out: Path,
     config: dict[str, Any],
     progress: Progress | None,
-    labels: Path | None,
     strict: bool,
-    out_dir: Path | None,
     force: bool,
 ) -> StageResult:
     """One detection run (`run` without its manifest)."""
     t_start = time.perf_counter()
     progress = progress or SilentProgress()
-    model = Path(model)
-    out = scan.root if out_dir is None else Path(out_dir)
+    scan, model, arch, labels = inputs.scan, Path(inputs.model), inputs.arch, inputs.labels
     if not scan.has_rgb:
         raise BadInputError(scan.root / FRAMES_PARQUET, "detection needs colour images (column rgb is empty)")
     detector = open_detector(model, arch, config, labels)

@@ -88,6 +88,26 @@ def read_manifest(stage_dir: Path) -> dict[str, Any] | None:
         return None
 
 
+def _current_manifest(stage_dir: Path, input_fp: str, config_fp: str) -> dict[str, Any] | None:
+    """The manifest of stage_dir when these fingerprints and this semmap version made it, else None."""
+    old = read_manifest(stage_dir)
+    current = (
+        isinstance(old, dict)
+        and old.get("input_fingerprint") == input_fp
+        and old.get("config_fingerprint") == config_fp
+        and old.get("semmap_version") == __version__
+    )
+    return old if current else None
+
+
+def is_up_to_date(out_root: str | Path, stage: str, config: dict[str, Any], *, inputs: list[Path]) -> bool:
+    """Whether StageOutput(out_root, stage, config, inputs=inputs) would skip, found without writing:
+    for a stage that must know before it makes the folder its record goes into (detect into a new scan
+    folder)."""
+    final = Path(out_root) / stage
+    return _current_manifest(final, fingerprint_inputs(inputs), fingerprint_config(config)) is not None
+
+
 class StageOutput:
     """Context manager owning one stage's output folder (see the module docstring)."""
 
@@ -138,14 +158,8 @@ class StageOutput:
         self._started = datetime.now(UTC).isoformat(timespec="seconds")
         self._input_fp = fingerprint_inputs(self.inputs)
         self._config_fp = fingerprint_config(self.config)
-        old = read_manifest(self.final)
-        if (
-            not self.force
-            and isinstance(old, dict)
-            and old.get("input_fingerprint") == self._input_fp
-            and old.get("config_fingerprint") == self._config_fp
-            and old.get("semmap_version") == __version__
-        ):
+        old = None if self.force else _current_manifest(self.final, self._input_fp, self._config_fp)
+        if old is not None:
             self.up_to_date = True
             self.counts = dict(old.get("counts", {}))
             self.timings_s = dict(old.get("timings_s", {}))

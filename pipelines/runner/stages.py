@@ -76,10 +76,11 @@ def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult
     """The ONNX detector into the working scan (as `semmap detect`); detect/ holds the manifest
     (detect_stage.run: skipped when up to date)."""
     labels = Path(options["labels"]) if options["labels"] else None
+    scan = Scan.open(ctx.scan_root)
+    inputs = detect_stage.Inputs(scan, Path(options["model"]), options["arch"], labels)
     return detect_stage.run(
-        Scan.open(ctx.scan_root), Path(options["model"]), options["arch"], config, ctx.progress,
-        labels=labels, strict=ctx.strict, force=ctx.force, manifest_root=ctx.root, record=options,
-    )  # fmt: skip
+        inputs, scan.root, config, ctx.progress, strict=ctx.strict, force=ctx.force, manifest_root=ctx.root
+    )
 
 
 def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult:

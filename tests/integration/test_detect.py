@@ -119,7 +119,8 @@ def test_a_rerun_replaces_the_things(home: Path, shared_data: Path) -> None:
 
 def test_out_is_a_new_scan_and_force_replaces_it(home: Path, shared_data: Path, tmp_path: Path) -> None:
     """With OUT, SCAN stays as it was; OUT holds the new detections and links SCAN's other entries, so it
-    validates and reads as a scan. An existing OUT is refused unless --force."""
+    validates and reads as a scan. An unchanged rerun is skipped; a changed one refuses an existing OUT
+    unless --force."""
     before = snapshot(home)
     out = tmp_path / "detected"
     assert detect(home, shared_data, out).exit_code == 0
@@ -129,7 +130,8 @@ def test_out_is_a_new_scan_and_force_replaces_it(home: Path, shared_data: Path, 
     dets = read_detections(out / DETECTIONS_PARQUET)
     assert (dets.kind == THING).sum() > 0 and all((out / m).is_file() for m in dets.mask if m)
     assert Scan.open(out).meta.detections["arch"] == "yolox"
-    again = detect(home, shared_data, out)
+    assert "up to date, skipped" in detect(home, shared_data, out).stdout
+    again = detect(home, shared_data, out, "--score-min", "0.5")
     assert again.exit_code == 2 and "already exists (use --force to replace it)" in again.stderr
     assert detect(home, shared_data, out, "--force", "--score-min", "0.5").exit_code == 0
     assert Scan.open(out).meta.detections["score_min"] == 0.5
