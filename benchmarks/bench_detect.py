@@ -21,11 +21,12 @@ from benchmarks.common import median, require_data
 from pipelines.detections import detect_stage
 from pipelines.detections.detect_config import CONFIG
 from pipelines.io.config import resolve_config
-from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers.common import ImportOptions, import_scan
+from pipelines.io.importers import IMPORTERS, import_stage
+from pipelines.io.importers.common import ImportOptions
 from pipelines.io.scan_reader import Scan
 
 DATASET = "7scenes_redkitchen_1000"
+FORMAT = "7scenes"
 STRIDE = int(os.environ.get("SEMMAP_BENCH_DETECT_STRIDE", 4))
 ROUNDS = 2
 TARGET_FPS = 10.0
@@ -47,14 +48,14 @@ def _decode(scan: Scan) -> float:
 
 def run() -> dict[str, Any]:
     data = require_data(DATASET).parent
-    module = IMPORTERS["7scenes"]
+    module = IMPORTERS[FORMAT]
     load_before = os.getloadavg()[0]
     results: dict[str, list[dict]] = {name: [] for name in MODELS}
     floor: list[float] = []
     with tempfile.TemporaryDirectory(prefix="semmap-bench-detect-") as tmp:
         dst = Path(tmp) / "kitchen"
-        src = module.open_source(data / DATASET, resolve_config(module.CONFIG))
-        import_scan(src, dst, ImportOptions(link=True, stride=STRIDE))
+        inputs = import_stage.Inputs(data / DATASET, FORMAT, ImportOptions(link=True, stride=STRIDE))
+        import_stage.run(inputs, dst, resolve_config(module.CONFIG))
         _decode(Scan.open(dst))  # warms the page cache
         for r in range(ROUNDS):
             names = list(MODELS) if r % 2 == 0 else list(reversed(MODELS))

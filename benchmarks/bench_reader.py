@@ -19,8 +19,8 @@ import cv2
 
 from benchmarks.common import alternate, median, require_data
 from pipelines.io.config import resolve_config
-from pipelines.io.importers import IMPORTERS
-from pipelines.io.importers.common import ImportOptions, import_scan
+from pipelines.io.importers import IMPORTERS, import_stage
+from pipelines.io.importers.common import ImportOptions
 from pipelines.io.parallel import default_workers
 from pipelines.io.scan_reader import Scan
 
@@ -47,7 +47,9 @@ def run() -> dict[str, Any]:
     module = IMPORTERS[FORMAT]
     with tempfile.TemporaryDirectory(prefix="semmap-bench-") as tmp:
         dst = Path(tmp) / "kitchen"
-        import_scan(module.open_source(src, resolve_config(module.CONFIG)), dst, ImportOptions(link=True))
+        import_stage.run(
+            import_stage.Inputs(src, FORMAT, ImportOptions(link=True)), dst, resolve_config(module.CONFIG)
+        )
         scan = Scan.open(dst)
         paths = [
             (str(dst / r), None if d is None else str(dst / d))
