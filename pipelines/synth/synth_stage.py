@@ -18,6 +18,7 @@ import numpy as np
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.io.atomic import atomic_directory
+from pipelines.io.inputs import SCAN, Input
 from pipelines.io.scan_format import ScanMeta
 from pipelines.io.scan_writer import ScanWriter
 from pipelines.io.stage import Progress, SilentProgress, StageResult
@@ -36,6 +37,8 @@ from pipelines.synth.sensor import sensor_depth
 from pipelines.synth.sessions import change_objects
 
 STAGE = "synth"
+INPUTS: tuple[Input, ...] = ()  # generated from the configuration alone
+OUTPUTS = (SCAN,)  # a scan folder (two sessions: one per session under OUT) with its gt/
 KINECT = PinholeCamera(640, 480, 525.0, 525.0, 319.5, 239.5, 1000.0)
 
 
