@@ -40,8 +40,8 @@ def _synth(
 ) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
-    from pipelines.synth.presets import PRESETS as SYNTH_PRESETS
-    from pipelines.synth.presets import SPEC
+    from pipelines.synth.synth_config import PRESETS as SYNTH_PRESETS
+    from pipelines.synth.synth_config import SPEC
 
     if not scan_files.FRAMES.path(out).exists():
         cfg = resolve_config(
@@ -56,7 +56,7 @@ def _synth(
                 f"height={height}",
             ],
         )
-        synth_stage.run(out, cfg, overwrite=True)
+        synth_stage.run(synth_stage.Inputs(), out, cfg, force=True)
     return out
 
 
