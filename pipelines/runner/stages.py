@@ -41,12 +41,10 @@ def run_import(ctx: RunContext, options: Options, config: Config) -> StageResult
     """SOURCE (a dataset folder of `options["format"]`) → scan/; import/ holds the manifest
     (import_stage.run: skipped when up to date)."""
     sigma = tuple(options["pose_sigma"]) or None
-    opts = ImportOptions(
-        options["stride"], options["max_frames"] or None, options["link"], sigma, ctx.strict, True
-    )
+    opts = ImportOptions(options["stride"], options["max_frames"] or None, options["link"], sigma)
     return import_stage.run(
-        ctx.source, options["format"], ctx.folder, config, opts, ctx.progress, manifest_root=ctx.root,
-        record=options, force=ctx.force,
+        import_stage.Inputs(ctx.source, options["format"], opts), ctx.folder, config, ctx.progress,
+        strict=ctx.strict, force=ctx.force, manifest_root=ctx.root,
     )  # fmt: skip
 
 
@@ -61,16 +59,19 @@ def run_detect(ctx: RunContext, options: Options, config: Config) -> StageResult
     """The ONNX detector into the working scan (as `semmap detect`); detect/ holds the manifest
     (detect_stage.run: skipped when up to date)."""
     labels = Path(options["labels"]) if options["labels"] else None
+    scan = Scan.open(ctx.scan_root)
+    inputs = detect_stage.Inputs(scan, Path(options["model"]), options["arch"], labels)
     return detect_stage.run(
-        Scan.open(ctx.scan_root), Path(options["model"]), options["arch"], config, ctx.progress,
-        labels=labels, strict=ctx.strict, force=ctx.force, manifest_root=ctx.root, record=options,
-    )  # fmt: skip
+        inputs, scan.root, config, ctx.progress, strict=ctx.strict, force=ctx.force, manifest_root=ctx.root
+    )
 
 
 def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult:
+    """The working scan's detections refined → detections/ (as `semmap refine-detections`)."""
     scan = Scan.open(ctx.scan_root)
+    inputs = refine_detections_stage.Inputs(scan, DetectionsSource.of_scan(scan.root))
     return refine_detections_stage.run(
-        scan, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force
+        inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force
     )
 
 
