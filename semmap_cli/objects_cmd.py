@@ -10,7 +10,7 @@ from pipelines.errors import ConfigError
 from pipelines.io.config import describe, resolve_config
 from pipelines.objects.boxes import boxes_config
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES, BACKEND_VOXELS
-from pipelines.objects.voxels import config as voxels_config
+from pipelines.objects.voxels import voxels_config
 from semmap_cli.options import (
     config_options,
     detections_option,
@@ -103,9 +103,10 @@ def objects(
     strict: bool,
     ui: Ui,
 ) -> None:
+    from pipelines.io.inputs import DetectionsSource
     from pipelines.io.scan_reader import Scan
     from pipelines.objects.backends import get_backend
-    from pipelines.objects.objects_stage import run  # the mappers (Open3D) load only when it runs
+    from pipelines.objects.objects_stage import Inputs, floorplan_in, run  # the mappers load only here
 
     chosen = get_backend(backend)
     preset = preset or chosen.default_preset
@@ -117,16 +118,9 @@ def objects(
     flags = {**vlm, "backend": backend}
     config = resolve_config(chosen.config, chosen.presets, preset, config_file, overrides, values=flags)
     opened = Scan.open(scan)
-    result = run(
-        opened,
-        out,
-        config,
-        ui.progress(),
-        detections=detections,
-        map_dir=map_dir,
-        strict=strict,
-        force=force,
-    )
+    source = DetectionsSource.resolve(detections, opened.root)
+    inputs = Inputs(opened, source, floorplan_in(out), map_dir)
+    result = run(inputs, out, config, ui.progress(), strict=strict, force=force)
     c, t = result.counts, result.timings_s
     ui.stage_summary(
         f"object map of {opened.meta.name}",

@@ -38,8 +38,7 @@ from pipelines.localize import build_map_stage, localize_config, query_stage
 from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend
 from pipelines.objects.boxes.boxes_config import BACKEND_BOXES
-from pipelines.places import config as places_config
-from pipelines.places import places_stage, plan_views_stage
+from pipelines.places import places_config, places_stage, plan_views_stage
 from pipelines.places import simulate_stage as places_sim_stage
 from pipelines.poses import refine_poses_config
 from pipelines.poses import refine_poses_stage as poses_stage
@@ -222,7 +221,7 @@ STAGES: dict[str, StageDef] = {
             _static(places_config.CONFIG, places_config.PRESETS),  # its key `policy` picks the policy
             plan_views_stage.INPUTS,
             plan_views_stage.OUTPUTS,
-            "plan_views",
+            plan_views_stage.STAGE,
             options={
                 "path": Param("", "robot path table ('': the working scan's frames.parquet poses)"),
                 "places_file": PLACES_FILE,

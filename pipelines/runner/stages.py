@@ -78,19 +78,17 @@ def run_refine(ctx: RunContext, options: Options, config: Config) -> StageResult
 def run_floorplan(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The floor plan, its wall masks from the refined detections when the pipeline refines them."""
     scan = Scan.open(ctx.scan_root)
-    return floorplan_stage.run(
-        scan, ctx.root, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    inputs = floorplan_stage.Inputs(scan, DetectionsSource.resolve(ctx.upstream(DETECTIONS), scan.root))
+    return floorplan_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_objects(ctx: RunContext, options: Options, config: Config) -> StageResult:
-    """The object map of the refined detections when the pipeline refines them, else of the scan's own."""
+    """The object map of the refined detections when the pipeline refines them, else of the scan's own
+    (with the walls of OUT/floorplan when there, as `semmap objects`)."""
     scan = Scan.open(ctx.scan_root)
-    return objects_stage.run(
-        scan, ctx.root, config, ctx.progress, detections=ctx.upstream(DETECTIONS), strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    source = DetectionsSource.resolve(ctx.upstream(DETECTIONS), scan.root)
+    inputs = objects_stage.Inputs(scan, source, objects_stage.floorplan_in(ctx.root))
+    return objects_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def _map_dir(ctx: RunContext, kind: str) -> Path:
@@ -106,30 +104,16 @@ def _option_path(value: str) -> Path | None:
 
 def run_places(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """The places of the objects' MAP (its floor plan's rooms, or `places`) categorized → places/."""
-    places_file = _option_path(options["places_file"])
-    return places_stage.run(
-        _map_dir(ctx, OBJECTS), ctx.root, config, ctx.progress, places_file=places_file, strict=ctx.strict,
-        force=ctx.force,
-    )  # fmt: skip
+    inputs = places_stage.Inputs.of_map(_map_dir(ctx, OBJECTS), _option_path(options["places_file"]))
+    return places_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_plan_views(ctx: RunContext, options: Options, config: Config) -> StageResult:
     """A pan schedule along `path` (default: the working scan's poses) → plan_views/views_POLICY.parquet."""
     path_file = _option_path(options["path"]) or ctx.scan_root / FRAMES_PARQUET
     places_file = _option_path(options["places_file"])
-    map_dir = _map_dir(ctx, FLOORPLAN)
-    inputs = [path_file, map_dir / FLOORPLAN] + [
-        p for p in (places_file, ctx.upstream(places_stage.STAGE)) if p
-    ]
-    with StageOutput(ctx.root, "plan_views", config, inputs=inputs, force=ctx.force) as st:
-        if not st.up_to_date:
-            out_file = st.dir / f"views_{config['policy']}.parquet"
-            result = plan_views_stage.plan_views(
-                map_dir, path_file, out_file, config, places_file=places_file
-            )
-            st.timings_s["plan"] = result.timings_s["total"]
-            st.counts.update({k: v for k, v in result.counts.items() if k != "out"})
-    return st.result
+    inputs = plan_views_stage.Inputs.of_map(_map_dir(ctx, FLOORPLAN), path_file, places_file)
+    return plan_views_stage.run(inputs, ctx.root, config, ctx.progress, strict=ctx.strict, force=ctx.force)
 
 
 def run_places_simulate(ctx: RunContext, options: Options, config: Config) -> StageResult:
