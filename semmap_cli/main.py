@@ -13,7 +13,6 @@ from semmap_cli.import_cmd import import_scan
 from semmap_cli.localize_cmd import localize
 from semmap_cli.objects_cmd import objects
 from semmap_cli.places_cmd import places_group
-from semmap_cli.places_simulate_cmd import simulate as places_simulate
 from semmap_cli.refine_cmd import refine_detections
 from semmap_cli.refine_poses_cmd import refine_poses
 from semmap_cli.report_cmd import report
@@ -49,7 +48,6 @@ cli.add_command(objects)
 cli.add_command(refine_poses)
 cli.add_command(localize)
 cli.add_command(places_group)
-places_group.add_command(places_simulate)
 cli.add_command(run)
 cli.add_command(batch)
 cli.add_command(report)

@@ -1,4 +1,4 @@
-"""`semmap places MAP OUT` and `semmap places plan-views MAP --path PATH.parquet --policy …`."""
+"""The `semmap places` group: categorize (`semmap places MAP OUT`), plan-views and simulate."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from semmap_cli.options import (
     preset_option,
     presets_and_keys,
 )
+from semmap_cli.places_simulate_cmd import simulate as places_simulate
 from semmap_cli.ui import Ui, command
 
 
@@ -53,6 +54,7 @@ class _DefaultGroup(click.Group):
 \b
   semmap places MAP OUT            categorize the places of MAP (same as `places categorize`)
   semmap places plan-views MAP …   plan where a pan camera looks along a path
+  semmap places simulate SCAN OUT  each pan policy simulated through a synthetic scan
 
 \b
 Example:
@@ -64,6 +66,9 @@ Example:
 )
 def places_group() -> None:
     pass
+
+
+places_group.add_command(places_simulate)
 
 
 @places_group.command(
