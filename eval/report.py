@@ -22,8 +22,6 @@ from pipelines.draw import save
 from pipelines.io.atomic import atomic_directory
 from pipelines.io.tables import reports
 
-EVAL_DIR = reports.EVAL_DIR
-
 
 @dataclass
 class Report:
@@ -61,7 +59,7 @@ class Report:
 def default_out(root: Path, task: str) -> Path:
     """ROOT/eval/TASK, the one place rule: ROOT is the output folder holding the evaluated stage folder
     (OUT for OUT/floorplan), or the scan for what a scan holds itself (its detections, a simulation)."""
-    return Path(root) / EVAL_DIR / task
+    return Path(root) / reports.EVAL_DIR / task
 
 
 def flatten(report: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:

@@ -29,9 +29,8 @@ from pipelines.objects.inputs import iter_inputs, load_detections
 from pipelines.objects.model import MapObject, read_objects
 
 STAGE = OBJECTS_DIR
-FLOORPLAN_STAGE = floorplan.STAGE_DIR
 # thing detections (refined or the scan's own), the floor plan's walls (when OUT/floorplan has them)
-INPUTS = (Input(SCAN), DETECTIONS_INPUT, Input(FLOORPLAN_STAGE, optional=True))
+INPUTS = (Input(SCAN), DETECTIONS_INPUT, Input(floorplan.STAGE_DIR, optional=True))
 OUTPUTS = (STAGE,)
 
 
@@ -49,7 +48,7 @@ class Inputs:
 
 def floorplan_in(out: Path) -> Path | None:
     """OUT/floorplan when it holds a floor plan's walls (what `semmap objects` and the runner pass)."""
-    folder = Path(out) / FLOORPLAN_STAGE
+    folder = Path(out) / floorplan.STAGE_DIR
     return folder if floorplan.WALLS.path(folder).is_file() else None
 
 
@@ -94,7 +93,7 @@ def run(
         if not walls.is_file():
             raise BadInputError(walls, "missing (the floor plan folder has no walls)")
         read.append(walls)
-        artifacts[FLOORPLAN_STAGE] = inputs.floorplan
+        artifacts[floorplan.STAGE_DIR] = inputs.floorplan
     session = max((o.session for o in previous), default=0) + 1
     with StageOutput(out_dir, STAGE, config, inputs=read, artifacts=artifacts, force=force) as st:
         if st.up_to_date:

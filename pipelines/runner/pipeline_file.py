@@ -29,11 +29,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from eval.report import EVAL_DIR
 from pipelines.errors import ConfigError
 from pipelines.io.artifacts import fingerprint_config
 from pipelines.io.config import resolve_config
 from pipelines.io.stage import Progress
+from pipelines.io.tables.reports import EVAL_DIR
 from pipelines.runner.context import RunContext
 from pipelines.runner.order import Entry, dependency_order, predecessors, resolve_sources
 from pipelines.runner.registry import STAGES, StageDef

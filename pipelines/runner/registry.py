@@ -21,7 +21,6 @@ from eval import localize as eval_localize
 from eval import objects as eval_objects
 from eval import places as eval_places
 from eval.places import HEADLINE as PLACES_HEADLINE
-from eval.report import EVAL_DIR
 from pipelines.detections import (
     detect_config,
     detect_stage,
@@ -34,6 +33,7 @@ from pipelines.io.config import ConfigSpec, Param
 from pipelines.io.importers import IMPORTERS, import_stage
 from pipelines.io.inputs import Input, in_scan
 from pipelines.io.stage import StageResult
+from pipelines.io.tables.reports import EVAL_DIR
 from pipelines.localize import build_map_stage, localize_config, query_stage
 from pipelines.objects import objects_stage
 from pipelines.objects.backends import BACKENDS, get_backend

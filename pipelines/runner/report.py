@@ -19,8 +19,8 @@ from typing import Any
 
 import pandas as pd
 
-from eval.report import EVAL_DIR
 from pipelines.io.atomic import atomic_directory
+from pipelines.io.tables.reports import EVAL_DIR
 from pipelines.runner.metrics import direction
 from pipelines.runner.plots import metric_figure, run_labels, time_figure
 from pipelines.runner.registry import STAGES

@@ -12,9 +12,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from eval.report import EVAL_DIR
 from pipelines.errors import SemmapError
 from pipelines.io.stage import Progress, SilentProgress
+from pipelines.io.tables.reports import EVAL_DIR
 from pipelines.runner.context import RunContext
 from pipelines.runner.metrics import read_report_metrics
 from pipelines.runner.pipeline_file import Pipeline
