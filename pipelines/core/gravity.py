@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
+from pipelines.core.plane_ransac import ransac_plane
 from pipelines.core.se3 import rotation_between
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -41,9 +42,8 @@ def up_from_horizontal_planes(
     near = np.abs(normals @ prior_up) > np.cos(np.radians(max_angle_deg))
     if near.sum() < 100:
         return None
-    cand = pcd.select_by_index(np.flatnonzero(near))
-    o3d.utility.random.seed(seed)
-    plane, inliers = cand.segment_plane(distance_threshold=distance, ransac_n=3, num_iterations=500)
+    cand = np.asarray(pcd.points)[near]
+    plane, inliers = ransac_plane(cand, distance, iterations=500, seed=seed)  # not Open3D's: see its module
     if len(inliers) < 50:
         return None
     n = np.asarray(plane[:3], dtype=float)

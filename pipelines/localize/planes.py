@@ -1,5 +1,6 @@
 """A plane id for every map point: the floor plan's walls where `semmap floorplan` ran, then planar
-patches segmented from the remaining points (Open3D RANSAC plane, split into connected patches).
+patches segmented from the remaining points (RANSAC plane of core/plane_ransac.py, split into connected
+patches by Open3D's DBSCAN).
 
 CoplaMatch fits one homography per plane and keyframe, so a plane here is a set of map points that lie
 on one physical plane: coplanarity matters, not extent, but RANSAC planes through clutter are split into
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import open3d as o3d
 import pyarrow as pa
+
+from pipelines.core.plane_ransac import ransac_plane
 
 
 @dataclass
@@ -69,7 +72,6 @@ def segment_planes(
     seed: int = 0,
 ) -> tuple[np.ndarray, list[Plane]]:
     """Add planes segmented from the points still without one (label −1), largest first."""
-    o3d.utility.random.seed(seed)
     label = label.copy()
     free = np.flatnonzero(label < 0)
     tries = 0
@@ -79,15 +81,14 @@ def segment_planes(
         and len([p for p in planes if p.source == "segmented"]) < max_planes
     ):
         tries += 1
-        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[free]))
-        model, inl = cloud.segment_plane(distance_m, 3, 500)
-        inl = np.asarray(inl, int)
+        model, inl = ransac_plane(xyz[free], distance_m, iterations=500, seed=seed + tries)
         if len(inl) < min_points:
             break
         n = np.asarray(model[:3], float)
         scale = float(np.linalg.norm(n))
         n, d = n / scale, -float(model[3]) / scale
-        patches = np.asarray(cloud.select_by_index(inl).cluster_dbscan(cluster_m, 5), int)
+        inlier_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz[free[inl]]))
+        patches = np.asarray(inlier_cloud.cluster_dbscan(cluster_m, 5), int)
         taken = np.zeros(len(free), bool)
         taken[inl] = True  # even small patches leave the pool, so RANSAC moves on to other planes
         for c in np.unique(patches[patches >= 0]):

@@ -16,6 +16,7 @@ import pytest
 from click.testing import CliRunner, Result
 from scipy.spatial.transform import Rotation
 
+from pipelines.core.plane_ransac import ransac_plane
 from pipelines.core.se3 import invert_T, make_T, project_to_so3, transform_points
 from pipelines.io.images import read_depth_raw
 from pipelines.io.scan_reader import Scan
@@ -72,9 +73,7 @@ def _floor_normal(points: np.ndarray) -> np.ndarray:
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).voxel_down_sample(0.03)
     z = np.asarray(pcd.points)[:, 2]
     low = np.asarray(pcd.points)[z < np.percentile(z, 1) + 0.15]
-    o3d.utility.random.seed(0)
-    low_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(low))
-    plane, inliers = low_pcd.segment_plane(distance_threshold=0.02, ransac_n=3, num_iterations=1000)
+    plane, inliers = ransac_plane(low, 0.02, iterations=1000)
     assert len(inliers) > 1000
     normal, centre = np.asarray(plane[:3]) / np.linalg.norm(plane[:3]), low[inliers].mean(axis=0)
     for _ in range(3):

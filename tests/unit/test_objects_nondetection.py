@@ -76,3 +76,24 @@ def test_the_floor_is_the_lowest_level_seen_in_quantity() -> None:
         floor.add(depth, T, sampled(CAMERA.rays()).reshape(-1, 3))
     assert abs(np.argmax(floor.hist) * 0.02 - 10.0 - 0.72) < 0.03  # the most samples: the table top
     assert floor.height is not None and abs(floor.height) < 0.03
+
+
+def test_the_floor_stays_when_a_table_top_outgrows_it() -> None:
+    """The 7-Scenes kitchen's case: the floor seen in the first frames, then hundreds of frames of the
+    table top alone; the floor must not jump up to the table (its points would be removed as floor)."""
+    from pipelines.objects.floor import FloorEstimate, sampled
+
+    floor = FloorEstimate()
+    rays = sampled(CAMERA.rays()).reshape(-1, 3)
+    table = (np.array([3.0, 0.0, 0.36]), np.array([2.0, 3.0, 0.72]), 0.0)
+    for x in (1.0, 1.2, 1.4, 1.6, 1.8):  # the floor in view in front of the table
+        T = look_at(np.array([x, 0.0, 1.6]), np.array([2.8, 0.0, 0.5]))
+        floor.add(render(T, [table])[0], T, rays)
+    assert floor.height is not None and abs(floor.height) < 0.03
+    T = look_at(np.array([2.2, 0.0, 1.6]), np.array([3.0, 0.0, 0.72]))  # only the table top in view
+    depth, _ = render(T, [table])
+    for _ in range(40):
+        floor.add(depth, T, rays)
+    level = lambda z: floor.hist[int((z + 10.0) / 0.02) - 2 :][:5].sum()  # noqa: E731
+    assert level(0.72) > 5 * level(0.0)  # the table top now outnumbers the floor, as in the kitchen
+    assert abs(floor.height) < 0.03, floor.height
