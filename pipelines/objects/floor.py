@@ -1,11 +1,11 @@
 """The floor's height, estimated while streaming: a histogram of the heights of depth samples well below
 the camera; the floor is its lowest level seen in quantity: at least `_LEVEL_SHARE` of the strongest
 level (table tops and seats can outnumber the floor in a kitchen, but lie above it), or as many samples
-as `_LEVEL_FRAMES` frames' sampled pixels, whatever the strongest holds. The second rule keeps the floor once it has been seen: on the
-7-Scenes kitchen the camera looks at the table for hundreds of frames, the table top grew to five times
-the floor's samples by frame 600, and the floor jumped up to the table top, removing its points as floor
-(the table became a 6 cm slab). A level that well supported only ever moves down. The world is z-up
-(DESIGN.md).
+as `_LEVEL_FRAMES` frames' sampled pixels, whatever the strongest holds. The second rule keeps the
+floor once it has been seen: on the 7-Scenes kitchen the camera looks at the table for hundreds of
+frames, the table top grew to five times the floor's samples by frame 600, and the floor jumped up to
+the table top, removing its points as floor (the table became a 6 cm slab). A level that well
+supported only ever moves down. The world is z-up (DESIGN.md).
 
 Object masks bleed onto the floor around an object's base, and the floor is depth-continuous with the
 object there, so no depth gating separates them; points within a margin of the floor are dropped and
@@ -50,7 +50,8 @@ class FloorEstimate:
         if self.hist.sum() < _MIN_SAMPLES:
             return None
         smooth = np.convolve(self.hist, [1, 1, 1], mode="same")  # a level straddling two bins counts once
-        strong = np.flatnonzero(smooth >= min(_LEVEL_SHARE * smooth.max(), _LEVEL_FRAMES * self.frame_samples))
+        enough = min(_LEVEL_SHARE * smooth.max(), _LEVEL_FRAMES * self.frame_samples)
+        strong = np.flatnonzero(smooth >= enough)
         return float(_RANGE_M[0] + (strong[0] + 0.5) * _BIN_M)
 
 
