@@ -21,10 +21,15 @@ def make_scan(
     depth: bool = True,
     pose_cov: bool = True,
     seed: int = 0,
+    wall_m: float = 2.0,
+    depth_scale: float = 1000.0,
 ) -> Path:
-    """A camera moving 5 cm per frame along x in front of a wall 2 m away, with noise texture."""
+    """A camera moving 5 cm per frame along x in front of a wall `wall_m` away, with noise texture; every
+    depth pixel reads the same value (one quantized step at `depth_scale`)."""
     rng = np.random.default_rng(seed)
-    camera = PinholeCamera(width, height, 0.9 * width, 0.9 * width, width / 2 - 0.5, height / 2 - 0.5, 1000.0)
+    camera = PinholeCamera(
+        width, height, 0.9 * width, 0.9 * width, width / 2 - 0.5, height / 2 - 0.5, depth_scale
+    )
     meta = ScanMeta(name=root.name, camera=camera, source={"format": "test"}, labels=["chair", "table"])
     # Camera looks along world +y (forward), z-up world: R_world_cam maps cam z→world y, cam y→world −z.
     R = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
@@ -32,7 +37,7 @@ def make_scan(
         for i in range(frames):
             T = make_T(so3_exp([0, 0, 0.01 * i]) @ R, [0.05 * i, 0.0, 1.2])
             rgb = rng.integers(0, 255, (height, width, 3), dtype=np.uint8)
-            d = np.full((height, width), 2.0, np.float32) if depth else None
+            d = np.full((height, width), wall_m, np.float32) if depth else None
             cov = np.diag([1e-4] * 3 + [1e-5] * 3) if pose_cov else None
             w.add_frame(i, i / 30.0, T, rgb=rgb, depth_m=d, pose_cov=cov)
     return root

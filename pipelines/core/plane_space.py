@@ -310,22 +310,62 @@ def pps_depth_behind(pps: np.ndarray, cov: np.ndarray, point: np.ndarray) -> tup
     return float(d - n @ p), float(J @ np.asarray(cov, dtype=float) @ J)
 
 
+# A spread whose second principal variance is below this share of the first is a line (or a point):
+# the points leave the plane's rotation about that line undetermined (1 mm across 10 m is ~1e-8).
+_MIN_SPREAD_RATIO = 1e-8
+
+
+class DegeneratePlaneError(ValueError):
+    """The points do not determine a plane: fewer than 3, coincident or collinear (rank-deficient
+    spread), so the fit's information matrix is singular and there is no covariance to give."""
+
+
+def depth_quantization_variance(depth_m: np.ndarray, step_m: float, step_per_m2: float = 0.0) -> float:
+    """Mean variance of the depth quantization error of points at depths z: uniform over one step, Δ²/12,
+    with Δ the larger of the stored depth's step (1/depth_scale) and a disparity sensor's step
+    `step_per_m2`·z², which grows with range. It is the depth noise that survives when every point of
+    a patch reads the same quantized value and the residuals are zero."""
+    z = np.asarray(depth_m, dtype=float)
+    step = np.maximum(step_m, step_per_m2 * z**2)
+    return float(np.mean(step**2) / 12.0)
+
+
 def fit_plane_moments(
-    points: np.ndarray, *, viewpoint: np.ndarray | None = None, noise_sigma: float | None = None
+    points: np.ndarray,
+    *,
+    viewpoint: np.ndarray | None = None,
+    noise_sigma: float | None = None,
+    sensor_var: float = 0.0,
+    sigma_floor: float = 0.0,
 ) -> PlaneFit:
     """fit_plane computed from the points' first and second moments only (the same PlaneFit): with
     S = Σ xxᵀ and s = Σ x, JᵀJ = [[uᵀSu, uᵀSv, −u·s], [vᵀSu, vᵀSv, −v·s], [−u·s, −v·s, N]] and the
     residual sum of squares is the smallest eigenvalue of the centred scatter, so the cost is one 3×3
-    product over the points instead of an N×3 Jacobian (the per-frame wall patches use it)."""
+    product over the points instead of an N×3 Jacobian (the per-frame wall patches use it).
+
+    Unless noise_sigma is given, σ² = max(σ²_residual + sensor_var, sigma_floor²): the sensor's own
+    variance (e.g. depth_quantization_variance) is added because residuals cannot see an error that
+    all points share — a patch whose points all read one quantized depth has zero residual — so with
+    sensor_var > 0 the covariance is never zero. Three points fit exactly (no residual degrees of
+    freedom: σ² comes from the sensor alone). Raises DegeneratePlaneError for fewer than 3 points or
+    a rank-deficient spread (coincident or collinear points)."""
     X = np.asarray(points, dtype=float)
     N = len(X)
+    if N < 3:
+        raise DegeneratePlaneError(f"{N} points do not determine a plane")
     s = X.sum(axis=0)
     S = X.T @ X
     c = s / N
     w, vecs = np.linalg.eigh(S - N * np.outer(c, c))
+    if not w[2] > 0.0 or w[1] <= _MIN_SPREAD_RATIO * w[2]:
+        raise DegeneratePlaneError("the points are coincident or collinear")
     n, d = orient_plane(vecs[:, 0], float(vecs[:, 0] @ c), np.zeros(3) if viewpoint is None else viewpoint)
     u, v = vecs[:, 1], vecs[:, 2]
-    sigma = float(np.sqrt(max(w[0], 0.0) / (N - 3))) if noise_sigma is None else float(noise_sigma)
+    if noise_sigma is None:
+        residual_var = max(w[0], 0.0) / (N - 3) if N > 3 else 0.0
+        sigma = float(max(np.sqrt(residual_var + sensor_var), sigma_floor))
+    else:
+        sigma = float(noise_sigma)
     JtJ = np.array([
         [u @ S @ u, u @ S @ v, -u @ s],
         [v @ S @ u, v @ S @ v, -v @ s],
@@ -333,4 +373,18 @@ def fit_plane_moments(
     ])  # fmt: skip
     G = np.zeros((4, 3))
     G[:3, 0], G[:3, 1], G[3, 2] = u, v, 1.0
-    return PlaneFit(n, float(d), G @ (sigma**2 * np.linalg.inv(JtJ)) @ G.T, sigma, N)
+    cov = G @ (sigma**2 * np.linalg.inv(JtJ)) @ G.T
+    return PlaneFit(n, float(d), 0.5 * (cov + cov.T), sigma, N)
+
+
+def is_positive_definite(cov: np.ndarray) -> bool:
+    """Whether a covariance is finite, symmetric and positive definite (it has a Cholesky factor), i.e.
+    safe to invert as an information matrix."""
+    cov = np.asarray(cov, dtype=float)
+    if not np.all(np.isfinite(cov)) or np.abs(cov - cov.T).max() > 1e-9 * np.abs(cov).max():
+        return False
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return False
+    return True

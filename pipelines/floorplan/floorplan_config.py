@@ -77,6 +77,12 @@ CONFIG: dict[str, Param] = {
         "floor on the point-to-plane noise of a fit (m): depth errors are spatially correlated",
         bounds=NON_NEGATIVE,
     ),
+    "depth_step_per_m2": Param(
+        0.0,
+        "depth quantization step of a disparity sensor, Δz = k·z² (1/m; ≈ 0.0029 for a Kinect v1); the"
+        " fit noise adds Δ²/12, Δ the larger of it and the stored step 1/depth_scale (0: stored step only)",
+        bounds=NON_NEGATIVE,
+    ),
     "max_sigma_azimuth_deg": Param(
         8.0, "observations with a larger azimuth std are dropped (deg)", bounds=POSITIVE
     ),

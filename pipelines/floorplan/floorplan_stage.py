@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,6 +52,7 @@ class FloorplanBuilder:
         self.frames = 0
         self.observations = 0
         self.dropped = 0
+        self.patch_counts: Counter[str] = Counter()  # rejected patches by reason (degenerate_patches)
 
     def tick(self, step: str, t0: float) -> float:
         return tick(self.timings, step, t0)
@@ -65,7 +66,7 @@ class FloorplanBuilder:
         fp = frame_points(frame.depth, self.camera, R, self.config, mask)
         self._levels(fp, T)
         t = self.tick("wall_points", t)
-        patches = extract_patches(fp, R, self.config, masked=mask is not None)
+        patches = extract_patches(fp, R, self.config, masked=mask is not None, counts=self.patch_counts)
         t = self.tick("patches", t)
         cov = frame.pose_cov if frame.pose_cov is not None else self.default_cov
         seen = {}
@@ -186,7 +187,9 @@ def run(
         st.counts.update({
             "frames": builder.frames, "skipped_frames": loop.skipped,
             "observations": builder.observations,
-            "dropped_observations": builder.dropped, "faces": len(builder.map.faces),
+            "dropped_observations": builder.dropped,
+            "degenerate_patches": builder.patch_counts["degenerate_patches"],
+            "faces": len(builder.map.faces),
             "walls": len(plan.walls), "doors": sum(o.kind == "door" for o in plan.openings),
             "windows": sum(o.kind == "window" for o in plan.openings), "rooms": len(plan.rooms),
             "wall_mask": builder.masks is not None, "floor_z": round(plan.floor, 3),

@@ -27,6 +27,7 @@ import numpy as np
 from pipelines.core.plane_space import (
     azimuth_difference,
     fuse_pps,
+    is_positive_definite,
     pps_bhattacharyya,
     pps_mahalanobis_sq,
     pps_to_plane,
@@ -58,9 +59,12 @@ class Observation:
 def observe(
     patch: Patch, T: np.ndarray, cov_pose: np.ndarray, time: float, frame: int, config: dict
 ) -> Observation | None:
-    """The patch in the world with its propagated uncertainty; None when that is too large (dropped)."""
+    """The patch in the world with its propagated uncertainty; None (dropped) when that is too large, or
+    when the fit's part is not positive definite: the fusion inverts it as information."""
     pps, A, B = world_pps_jacobians(T, patch.fit.n, patch.fit.d)
     cov_fit = A @ patch.fit.cov @ A.T
+    if not is_positive_definite(cov_fit):
+        return None
     cov_p = B @ cov_pose @ B.T if config["pose_uncertainty"] else np.zeros((3, 3))
     if config["weighting"] == "equal":
         cov_fit, cov_p = EQUAL_COV.copy(), np.zeros((3, 3))

@@ -4,17 +4,26 @@ The wall candidates of a frame are clustered in (φ, d): first by azimuth, on a 
 per-point normals (a wall facing ±180° is one cluster), then, with the cluster's mean normal, by
 offset (parallel walls), then split where a gap opens along the wall. Each cluster is refitted as a plane
 in the camera frame; its Gaussian is the covariance of that least-squares fit (σ²(JᵀJ)⁻¹, shrinking with
-the number of points), not the spread of the point normals. Patches that are not vertical, too small or
-too narrow/low to be walls are rejected.
+the number of points), not the spread of the point normals. Its noise σ² adds the depth sensor's
+quantization variance at the patch's range to the residual variance (floored at `fit_sigma_floor_m`), so
+a patch whose points all read one quantized depth still gets a positive definite covariance. Patches
+that are not vertical, too small or too narrow/low to be walls are rejected; so are degenerate ones
+(coincident or collinear points), counted as `degenerate_patches`.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 
-from pipelines.core.plane_space import PlaneFit, fit_plane_moments
+from pipelines.core.plane_space import (
+    DegeneratePlaneError,
+    PlaneFit,
+    depth_quantization_variance,
+    fit_plane_moments,
+)
 from pipelines.floorplan.wall_points import FramePoints
 
 
@@ -57,8 +66,11 @@ def min_patch_points(fp: FramePoints, config: dict) -> int:
     return max(int(config["min_patch_fraction"] * fp.wall.size), 20)
 
 
-def extract_patches(fp: FramePoints, R_world_cam: np.ndarray, config: dict, masked: bool) -> list[Patch]:
-    """The frame's wall patches (see the module docstring); `masked` selects the mask-path size limits."""
+def extract_patches(
+    fp: FramePoints, R_world_cam: np.ndarray, config: dict, masked: bool, counts: Counter[str] | None = None
+) -> list[Patch]:
+    """The frame's wall patches (see the module docstring); `masked` selects the mask-path size limits.
+    Degenerate patches are counted in `counts["degenerate_patches"]` when given."""
     sel = fp.wall.ravel()
     P_c = fp.points_cam.reshape(-1, 3)[sel].astype(np.float64)
     N_g = fp.normals_grav.reshape(-1, 3)[sel].astype(np.float64)
@@ -86,12 +98,22 @@ def extract_patches(fp: FramePoints, R_world_cam: np.ndarray, config: dict, mask
         idx = np.flatnonzero(near & (nearest == k))
         if len(idx) < min_pts:
             continue
-        patches += _offset_clusters(P_c[idx], P_g[idx], az, R_world_cam, config, masked, min_pts)
+        patches += _offset_clusters(
+            P_c[idx], P_g[idx], az, R_world_cam, config, masked, min_pts, fp.depth_step_m, counts
+        )
     return patches
 
 
 def _offset_clusters(
-    P_c: np.ndarray, P_g: np.ndarray, az: float, R: np.ndarray, config: dict, masked: bool, min_pts: int
+    P_c: np.ndarray,
+    P_g: np.ndarray,
+    az: float,
+    R: np.ndarray,
+    config: dict,
+    masked: bool,
+    min_pts: int,
+    depth_step_m: float,
+    counts: Counter[str] | None,
 ) -> list[Patch]:
     """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece."""
     n_bar = np.array([np.cos(az), np.sin(az), 0.0])
@@ -106,27 +128,41 @@ def _offset_clusters(
     for p in peaks:
         members = np.flatnonzero(np.abs(d - (lo + (p + 0.5) * step)) < 2 * inlier)
         for group in _split_by_gaps(P_g[members] @ u, config["split_gap_m"]):
-            patch = _fit_patch(P_c[members[group]], P_g[members[group]], R, config, masked, min_pts)
+            patch = _fit_patch(
+                P_c[members[group]], P_g[members[group]], R, config, masked, min_pts, depth_step_m, counts
+            )
             if patch is not None:
                 out.append(patch)
     return out
 
 
 def _fit_patch(
-    P_c: np.ndarray, P_g: np.ndarray, R: np.ndarray, config: dict, masked: bool, min_pts: int
+    P_c: np.ndarray,
+    P_g: np.ndarray,
+    R: np.ndarray,
+    config: dict,
+    masked: bool,
+    min_pts: int,
+    depth_step_m: float,
+    counts: Counter[str] | None,
 ) -> Patch | None:
-    """Least-squares plane with one inlier pass; None when it is too small, too narrow or not vertical."""
+    """Least-squares plane with one inlier pass; None when it is too small, degenerate, too narrow or not
+    vertical. σ² is the residual variance plus the depth quantization variance at the patch's depths
+    (`depth_step_m`, `depth_step_per_m2`), floored at `fit_sigma_floor_m`."""
     if len(P_c) < min_pts:
         return None
-    fit = fit_plane_moments(P_c)
-    keep = np.abs(P_c @ fit.n - fit.d) < config["inlier_m"]
-    if keep.sum() < min_pts:
+    try:
+        fit = fit_plane_moments(P_c)
+        keep = np.abs(P_c @ fit.n - fit.d) < config["inlier_m"]
+        if keep.sum() < min_pts:
+            return None
+        P_c, P_g = P_c[keep], P_g[keep]
+        sensor_var = depth_quantization_variance(P_c[:, 2], depth_step_m, config["depth_step_per_m2"])
+        fit = fit_plane_moments(P_c, sensor_var=sensor_var, sigma_floor=config["fit_sigma_floor_m"])
+    except DegeneratePlaneError:
+        if counts is not None:
+            counts["degenerate_patches"] += 1
         return None
-    P_c, P_g = P_c[keep], P_g[keep]
-    fit = fit_plane_moments(P_c)
-    floor = config["fit_sigma_floor_m"]
-    if fit.sigma < floor:  # the covariance scales with σ²: rescale instead of refitting
-        fit = PlaneFit(fit.n, fit.d, fit.cov * (floor / max(fit.sigma, 1e-12)) ** 2, floor, fit.n_points)
     n_w = R @ fit.n
     if abs(n_w[2]) > np.sin(np.radians(config["vertical_tol_deg"])):
         return None

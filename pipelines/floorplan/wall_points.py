@@ -31,6 +31,7 @@ class FramePoints:
     normals_grav: np.ndarray  # (h, w, 3) normals in the gravity-aligned camera frame (R·n_c)
     normal_ok: np.ndarray  # (h, w) bool
     wall: np.ndarray  # (h, w) bool: wall candidates
+    depth_step_m: float  # quantization step of the stored depth (1 / depth_scale)
 
 
 class WallMasks:
@@ -91,7 +92,7 @@ def frame_points(
     wall = ok & (np.abs(n_g[..., 2]) < np.sin(np.radians(config["horizontal_tol_deg"])))
     if wall_mask is not None:
         wall &= wall_mask[::s, ::s]
-    return FramePoints(P, n_g, ok, wall)
+    return FramePoints(P, n_g, ok, wall, 1.0 / camera.depth_scale)
 
 
 _RAYS: dict[tuple, np.ndarray] = {}
