@@ -17,13 +17,17 @@ from typing import Any
 from pipelines.errors import BadInputError
 
 FORMAT = "semmap-layout/1"
-OPENING_KINDS = ("door", "window")
+OPENING_KINDS = ("door", "window", "passage")
+PASSABLE_KINDS = ("door", "passage")  # openings from the floor up that one walks through
 OBJECT_SHAPES = ("box", "table", "chair", "shelf")
 
 
 @dataclass(frozen=True)
 class Opening:
-    """A hole in a wall: `along` = [start, end] distance from the wall's start point, `z` its height range."""
+    """A hole in a wall: `along` = [start, end] distance from the wall's start point, `z` its height range.
+
+    `kind`: door, window, or passage (a door-less opening from the floor, e.g. an archway).
+    """
 
     id: int
     kind: str
@@ -33,7 +37,11 @@ class Opening:
 
 @dataclass(frozen=True)
 class Wall:
-    """A vertical wall: centreline `start` → `end` (x, y), ±thickness/2 thick, from the floor to `height`."""
+    """A vertical wall: centreline `start` → `end` (x, y), ±thickness/2 thick, from the floor to `height`.
+
+    `rooms`: the ids of the rooms it separates (one for an exterior wall, two for an interior one);
+    empty when the layout does not say. Its bottom is the lowest floor of those rooms (z = 0 if none).
+    """
 
     id: int
     start: tuple[float, float]
@@ -41,6 +49,7 @@ class Wall:
     thickness: float
     height: float
     openings: tuple[Opening, ...] = ()
+    rooms: tuple[int, ...] = ()
 
     @property
     def length(self) -> float:
@@ -54,12 +63,14 @@ class Wall:
 
 @dataclass(frozen=True)
 class Room:
-    """A room: a simple polygon (x, y) along the wall centrelines, its category and ceiling height."""
+    """A room: a simple polygon (x, y) along the wall centrelines, its category, its ceiling height
+    (absolute z) and its floor height `floor_z` (0 but for a step, e.g. down into a garage)."""
 
     id: int
     category: str
     polygon: tuple[tuple[float, float], ...]
     height: float
+    floor_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -96,6 +107,11 @@ class Layout:
     @property
     def openings(self) -> list[tuple[Wall, Opening]]:
         return [(w, o) for w in self.walls for o in w.openings]
+
+    def wall_bottom(self, wall: Wall) -> float:
+        """z of a wall's bottom: the lowest floor of the rooms it separates (0 when it names none)."""
+        floors = {r.id: r.floor_z for r in self.rooms}
+        return min((floors[i] for i in wall.rooms if i in floors), default=0.0)
 
     def with_objects(self, objects: tuple[SceneObject, ...]) -> Layout:
         return replace(self, objects=tuple(objects))
@@ -158,6 +174,12 @@ def _id(v: Any, what: str) -> int:
     return v
 
 
+def _ids(v: Any, what: str) -> tuple[int, ...]:
+    if not isinstance(v, list | tuple):
+        raise ValueError(f"{what} must be a list of room ids, got {v!r}")
+    return tuple(_id(x, what) for x in v)
+
+
 def _items(data: dict, key: str) -> list[dict]:
     items = data.get(key, [])
     if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
@@ -176,6 +198,7 @@ def _parse(data: Any, root: Path, labels: set[str]) -> Layout:
             str(r["category"]),
             tuple(_vec(p, 2, f"room {r['id']} polygon vertex") for p in r["polygon"]),
             _num(r["height"], f"room {r['id']} height"),
+            _num(r.get("floor_z", 0.0), f"room {r['id']} floor_z"),
         )
         for r in _items(data, "rooms")
     )
@@ -195,6 +218,7 @@ def _parse(data: Any, root: Path, labels: set[str]) -> Layout:
                 )
                 for o in _items(w, "openings")
             ),
+            _ids(w.get("rooms", []), f"wall {w['id']} rooms"),
         )
         for w in _items(data, "walls")
     )
@@ -235,20 +259,27 @@ def layout_problem(layout: Layout) -> str | None:
             return f"room {r.id}: a polygon needs at least 3 vertices"
         if abs(polygon_area(r.polygon)) < 1e-6:
             return f"room {r.id}: polygon has no area"
-        if r.height <= 0:
-            return f"room {r.id}: height must be positive"
+        if r.height <= r.floor_z:
+            return f"room {r.id}: height must lie above its floor (floor_z {r.floor_z})"
     for w in layout.walls:
         if w.length < 1e-3:
             return f"wall {w.id}: start and end coincide"
         if w.thickness <= 0 or w.height <= 0:
             return f"wall {w.id}: thickness and height must be positive"
+        if not 1 <= len(set(w.rooms)) == len(w.rooms) <= 2 and w.rooms:
+            return f"wall {w.id}: rooms must name one or two different rooms, got {list(w.rooms)}"
+        if set(w.rooms) - room_ids:
+            return f"wall {w.id}: unknown rooms {sorted(set(w.rooms) - room_ids)}"
+        bottom = layout.wall_bottom(w)
         for o in w.openings:
             if o.kind not in OPENING_KINDS:
                 return f"opening {o.id}: kind must be one of {', '.join(OPENING_KINDS)}, got {o.kind!r}"
             if not 0 <= o.along[0] < o.along[1] <= w.length + 1e-9:
                 return f"opening {o.id}: along {list(o.along)} must lie within the wall (0 to {w.length:.3f})"
-            if not 0 <= o.z[0] < o.z[1] <= w.height + 1e-9:
-                return f"opening {o.id}: z {list(o.z)} must lie within the wall (0 to {w.height:.3f})"
+            if not bottom - 1e-9 <= o.z[0] < o.z[1] <= w.height + 1e-9:
+                return (
+                    f"opening {o.id}: z {list(o.z)} must lie within the wall ({bottom:g} to {w.height:.3f})"
+                )
         spans = sorted(o.along for o in w.openings)
         if any(a[1] > b[0] for a, b in itertools.pairwise(spans)):
             return f"wall {w.id}: openings overlap"
