@@ -297,17 +297,31 @@ def world_pps_jacobians(
     return plane_to_pps(n_w, d_w), J_pps @ J_plane, J_pps @ J_pose
 
 
+def shift_pps_origin(pps: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The same plane with its offset measured from the point `delta` (in the frame of `pps`) instead
+    of the origin: (θ, φ, d − n·δ), and the 3×3 Jacobian J of that map (Σ' = J Σ Jᵀ to first order).
+
+    J is the identity but for its last row, ∂(d − n·δ)/∂(θ, φ, d): the offset's sensitivity to the
+    normal grows with the lever arm |δ|, which is why a plane's offset from a far origin is uncertain
+    when its normal is. det J = 1, so Bhattacharyya distances are unchanged by the shift."""
+    pps = np.asarray(pps, dtype=float)
+    n, d = pps_to_plane(pps)
+    p = np.asarray(delta, dtype=float)
+    J = np.eye(3)
+    J[2, :2] = -(plane_jacobian(pps)[:3, :2].T @ p)  # ∂(−n·δ)/∂(θ, φ)
+    out = pps.copy()
+    out[2] = d - n @ p
+    return out, J
+
+
 def pps_depth_behind(pps: np.ndarray, cov: np.ndarray, point: np.ndarray) -> tuple[float, float]:
     """How far `point` lies behind the oriented plane, d − n·p (positive on the side away from the
     observer), and its first-order variance from the 3×3 PPS covariance.
 
     For the two faces A, B of one wall and a point c inside it, (d_A − n_A·c) + (d_B − n_B·c) is the
     wall's thickness at c (= d_A + d_B when the faces are exactly antiparallel)."""
-    n, d = pps_to_plane(pps)
-    p = np.asarray(point, dtype=float)
-    J = -(plane_jacobian(pps)[:3].T @ p)  # ∂(−n·p)/∂(θ, φ, d) from ∂n/∂(θ, φ, d)
-    J[2] += 1.0
-    return float(d - n @ p), float(J @ np.asarray(cov, dtype=float) @ J)
+    shifted, J = shift_pps_origin(pps, point)
+    return float(shifted[2]), float(J[2] @ np.asarray(cov, dtype=float) @ J[2])
 
 
 # A spread whose second principal variance is below this share of the first is a line (or a point):

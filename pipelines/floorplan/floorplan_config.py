@@ -87,7 +87,10 @@ CONFIG: dict[str, Param] = {
         8.0, "observations with a larger azimuth std are dropped (deg)", bounds=POSITIVE
     ),
     "max_sigma_offset_m": Param(
-        0.3, "observations with a larger offset std are dropped (m)", bounds=POSITIVE
+        0.3,
+        "observations whose wall position at the patch's own centre has a larger std are dropped (m;"
+        " measured there, not from the world origin)",
+        bounds=POSITIVE,
     ),
     "pose_correlation_s": Param(
         4.0,
@@ -98,7 +101,11 @@ CONFIG: dict[str, Param] = {
     # association and fusion (item 4)
     "gate_chi2": Param(16.27, "Mahalanobis gate of a patch against a wall (χ²₃, 99.9 %)", bounds=POSITIVE),
     "bin_azimuth_deg": Param(15.0, "azimuth bin of the wall index (deg, wraps around)", bounds=POSITIVE),
-    "bin_offset_m": Param(0.5, "offset bin of the wall index (m)", bounds=POSITIVE),
+    "index_cell_m": Param(
+        1.0,
+        "xy cell of the wall index (m): a patch is compared with the faces indexed in the cells next to it",
+        bounds=POSITIVE,
+    ),
     "overlap_gap_m": Param(
         0.6, "a patch joins a wall only if they overlap or leave at most this gap (m)", bounds=NON_NEGATIVE
     ),

@@ -8,10 +8,19 @@ the pose part is treated as one shared error: the window's observations are fuse
 window keeps the mean pose covariance, not 1/N of it; windows are fused as independent Gaussians.
 With the window at 0 this is the original Sigma-FP product of Gaussians.
 
-Association looks only at the walls registered in the neighbouring (azimuth, offset) bins of the index,
-with azimuth bins wrapping around ±180°, so the work per frame grows with the walls near the observation,
-not with the map. A candidate must pass the χ² Mahalanobis gate and overlap (or nearly) along the wall;
-the remaining candidate with the smallest Bhattacharyya distance takes the observation. A face seen in
+Nothing depends on where the world origin is (docs/floorplan.md derives why): a plane's offset from a
+far origin is uncertain by the heading error times the lever arm, and strongly correlated with its
+azimuth. So every observation is expressed with its offset measured from its own centre (its points'
+centroid at z = 0), and every face from its anchor (where it was first seen). Gating, association and
+fusion compare the two at the face's anchor, through the first-order shift of the origin
+(pipelines.core.plane_space.shift_pps_origin); the output is converted to the world origin once, at the
+end (`WallFace.mean`, `WallFace.cov`).
+
+Association looks only at the walls registered in the neighbouring cells of a spatial index keyed by
+azimuth bin and by the `index_cell_m` cells a face's extent passes through (azimuth bins wrap around
+±180°), so the work per frame grows with the walls near the observation, not with the map. A
+candidate must pass the χ² Mahalanobis gate and overlap (or nearly) along the wall; the remaining
+candidate with the smallest Bhattacharyya distance takes the observation. A face seen in
 two places of one wall starts as two faces (they did not overlap yet); as soon as the face that took an
 observation has grown to overlap (or nearly) a neighbour that passes the same χ² gate with it, the two
 are fused into one face (`WallMap.merge_neighbours`), so one wall face never stays split in two.
@@ -20,7 +29,7 @@ are fused into one face (`WallMap.merge_neighbours`), so one wall face never sta
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -31,22 +40,28 @@ from pipelines.core.plane_space import (
     pps_bhattacharyya,
     pps_mahalanobis_sq,
     pps_to_plane,
+    shift_pps_origin,
     world_pps_jacobians,
     wrap_angle,
 )
 from pipelines.floorplan.patches import Patch
 
+# Cells around an observation's own whose faces are candidates: 2 cells (2 m by default) beyond the
+# 4σ reach of the χ² gate at the largest offset σ an observation may have (`max_sigma_offset_m` 0.3 m).
+_INDEX_REACH = 2
 # Covariance of every observation under `weighting = "equal"`: θ 1°, φ 2°, d 5 cm.
 EQUAL_COV = np.diag([np.radians(1.0) ** 2, np.radians(2.0) ** 2, 0.05**2])
 
 
 @dataclass
 class Observation:
-    """One patch in the world: PPS mean, fit and pose covariance parts, its points, when it was seen."""
+    """One patch in the world: PPS mean (its offset measured from `origin`), fit and pose covariance
+    parts, its points, when it was seen."""
 
     pps: np.ndarray
     cov_fit: np.ndarray
     cov_pose: np.ndarray
+    origin: np.ndarray  # (3,) world point the offset is measured from
     points: np.ndarray  # (N, 3) world inliers
     time: float
     frame: int
@@ -55,13 +70,25 @@ class Observation:
     def cov(self) -> np.ndarray:
         return self.cov_fit + self.cov_pose
 
+    def at(self, origin: np.ndarray) -> Observation:
+        """The same observation with its offset measured from `origin` (covariances to first order)."""
+        pps, J = shift_pps_origin(self.pps, np.asarray(origin) - self.origin)
+        return replace(
+            self, pps=pps, cov_fit=J @ self.cov_fit @ J.T, cov_pose=J @ self.cov_pose @ J.T, origin=origin
+        )
+
 
 def observe(
     patch: Patch, T: np.ndarray, cov_pose: np.ndarray, time: float, frame: int, config: dict
 ) -> Observation | None:
-    """The patch in the world with its propagated uncertainty; None (dropped) when that is too large, or
-    when the fit's part is not positive definite: the fusion inverts it as information."""
-    pps, A, B = world_pps_jacobians(T, patch.fit.n, patch.fit.d)
+    """The patch in the world with its propagated uncertainty, its offset measured from its own centre;
+    None (dropped) when that uncertainty is too large (σ of the azimuth, σ of the wall's position at the
+    patch), or when the fit's part is not positive definite: the fusion inverts it as information."""
+    points = patch.points_grav + T[:3, 3]
+    origin = np.array([*points[:, :2].mean(axis=0), 0.0])
+    T_local = T.copy()
+    T_local[:3, 3] -= origin
+    pps, A, B = world_pps_jacobians(T_local, patch.fit.n, patch.fit.d)
     cov_fit = A @ patch.fit.cov @ A.T
     if not is_positive_definite(cov_fit):
         return None
@@ -75,7 +102,7 @@ def observe(
             or np.sqrt(total[2, 2]) > config["max_sigma_offset_m"]
         ):
             return None
-    return Observation(pps, cov_fit, cov_p, patch.points_grav + T[:3, 3], time, frame)
+    return Observation(pps, cov_fit, cov_p, origin, points, time, frame)
 
 
 def _fuse2(
@@ -87,12 +114,13 @@ def _fuse2(
 
 @dataclass
 class WallFace:
-    """One fused wall face: its PPS Gaussian, extent along the wall (s from `anchor`) and in z."""
+    """One fused wall face: its PPS Gaussian with the offset measured from `anchor` (`local_mean`,
+    `local_cov`), extent along the wall (s from `anchor`) and in z."""
 
     id: int
-    anchor: np.ndarray  # (2,) world xy origin of s
-    mean: np.ndarray
-    cov: np.ndarray
+    anchor: np.ndarray  # (2,) world xy origin of s and of the local offset
+    local_mean: np.ndarray
+    local_cov: np.ndarray
     s_range: list[float]
     z_range: list[float]
     frames: int = 1
@@ -102,8 +130,24 @@ class WallFace:
     votes: object = None  # openings.VoteGrid, attached by the stage (anything with absorb(other, shift))
 
     @property
+    def origin(self) -> np.ndarray:
+        """The anchor as a world point (z = 0): what the local offset is measured from."""
+        return np.array([self.anchor[0], self.anchor[1], 0.0])
+
+    @property
+    def mean(self) -> np.ndarray:
+        """World PPS (offset from the world origin)."""
+        return shift_pps_origin(self.local_mean, -self.origin)[0]
+
+    @property
+    def cov(self) -> np.ndarray:
+        """World PPS covariance (first order)."""
+        J = shift_pps_origin(self.local_mean, -self.origin)[1]
+        return J @ self.local_cov @ J.T
+
+    @property
     def normal(self) -> np.ndarray:
-        return pps_to_plane(self.mean)[0]
+        return pps_to_plane(self.local_mean)[0]
 
     @property
     def direction(self) -> np.ndarray:
@@ -117,65 +161,92 @@ class WallFace:
 
 
 class WallMap:
-    """The map state of the stage: wall faces and their (azimuth, offset) bin index."""
+    """The map state of the stage: wall faces and their spatial index (azimuth bin, xy cell)."""
 
     def __init__(self, config: dict):
         self.config = config
         self.faces: dict[int, WallFace] = {}
-        self.index: dict[tuple[int, int], set[int]] = defaultdict(set)
-        self._key: dict[int, tuple[int, int]] = {}
+        self.index: dict[tuple[int, int, int], set[int]] = defaultdict(set)
+        self._keys: dict[int, set[tuple[int, int, int]]] = {}
         self._next = 1
         self.n_phi = max(round(360.0 / config["bin_azimuth_deg"]), 3)
         self.comparisons = 0
 
     # -- index ------------------------------------------------------------------------------------
-    def _bin(self, pps: np.ndarray) -> tuple[int, int]:
-        i = int(np.floor((pps[1] + np.pi) / (2 * np.pi) * self.n_phi)) % self.n_phi
-        return i, int(np.floor(pps[2] / self.config["bin_offset_m"]))
+    def _azimuth_bin(self, phi: float) -> int:
+        return int(np.floor((phi + np.pi) / (2 * np.pi) * self.n_phi)) % self.n_phi
+
+    def _cells(self, a: np.ndarray, b: np.ndarray) -> set[tuple[int, int]]:
+        """The index cells the segment a → b (xy) passes through, sampled every half cell."""
+        cell = self.config["index_cell_m"]
+        n = max(int(np.ceil(2 * np.linalg.norm(b - a) / cell)), 1)
+        pts = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        return set(map(tuple, np.floor(pts / cell).astype(int).tolist()))
 
     def _register(self, face: WallFace) -> None:
-        key = self._bin(face.mean)
-        old = self._key.get(face.id)
-        if old != key:
-            if old is not None:
-                self.index[old].discard(face.id)
-            self.index[key].add(face.id)
-            self._key[face.id] = key
+        """Index the face under its azimuth bin and every cell along its extent (± `overlap_gap_m`)."""
+        gap = self.config["overlap_gap_m"]
+        u = face.direction
+        a, b = face.anchor + (face.s_range[0] - gap) * u, face.anchor + (face.s_range[1] + gap) * u
+        i = self._azimuth_bin(face.local_mean[1])
+        keys = {(i, cx, cy) for cx, cy in self._cells(a, b)}
+        old = self._keys.get(face.id, set())
+        for k in old - keys:
+            self.index[k].discard(face.id)
+        for k in keys - old:
+            self.index[k].add(face.id)
+        self._keys[face.id] = keys
 
     def remove(self, face_id: int) -> None:
-        self.index[self._key.pop(face_id)].discard(face_id)
+        for k in self._keys.pop(face_id, set()):
+            self.index[k].discard(face_id)
         del self.faces[face_id]
 
     def _gap(self, face: WallFace, s: np.ndarray) -> float:
         """Gap along `face` between its extent and positions s (0 when they overlap)."""
         return max(float(np.min(s)) - face.s_range[1], face.s_range[0] - float(np.max(s)), 0.0)
 
-    def candidates(self, pps: np.ndarray) -> list[WallFace]:
-        """Faces in the 3×3 neighbouring bins (azimuth wrapping around)."""
-        i, j = self._bin(pps)
-        ids = set()
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                ids |= self.index.get(((i + di) % self.n_phi, j + dj), set())
+    def candidates(self, phi: float, a: np.ndarray, b: np.ndarray) -> list[WallFace]:
+        """Faces indexed in the neighbouring azimuth bins (wrapping around) and within `_INDEX_REACH` cells
+        of the segment a → b (xy): every face within that many cells of it, wherever the cell borders lie."""
+        i = self._azimuth_bin(phi)
+        ids: set[int] = set()
+        near = range(-_INDEX_REACH, _INDEX_REACH + 1)
+        for cx, cy in self._cells(a, b):
+            for di in (-1, 0, 1):
+                for dx in near:
+                    for dy in near:
+                        ids |= self.index.get(((i + di) % self.n_phi, cx + dx, cy + dy), set())
         return [self.faces[k] for k in sorted(ids)]
+
+    def _observation_candidates(self, obs: Observation) -> list[WallFace]:
+        n = pps_to_plane(obs.pps)[0]
+        u = np.array([-n[1], n[0]]) / max(float(np.hypot(n[0], n[1])), 1e-12)
+        s = (obs.points[:, :2] - obs.origin[:2]) @ u
+        return self.candidates(obs.pps[1], obs.origin[:2] + s.min() * u, obs.origin[:2] + s.max() * u)
 
     # -- association and fusion ---------------------------------------------------------------------
     def integrate(self, obs: Observation) -> WallFace:
-        """Associate one observation and fuse it (or start a new face); returns the face."""
-        best, best_b = None, np.inf
-        for face in self.candidates(obs.pps):
+        """Associate one observation and fuse it (or start a new face); returns the face. Each candidate
+        is compared with the observation shifted to the candidate's anchor."""
+        best, best_obs, best_b = None, obs, np.inf
+        for face in self._observation_candidates(obs):
             self.comparisons += 1
-            if pps_mahalanobis_sq(obs.pps, obs.cov, face.mean, face.cov) > self.config["gate_chi2"]:
+            local = obs.at(face.origin)
+            if (
+                pps_mahalanobis_sq(local.pps, local.cov, face.local_mean, face.local_cov)
+                > self.config["gate_chi2"]
+            ):
                 continue
             if self._gap(face, face.along(obs.points)) > self.config["overlap_gap_m"]:
                 continue
-            b = float(pps_bhattacharyya(obs.pps, obs.cov, face.mean, face.cov))
+            b = float(pps_bhattacharyya(local.pps, local.cov, face.local_mean, face.local_cov))
             if b < best_b:
-                best, best_b = face, b
+                best, best_obs, best_b = face, local, b
         if best is None:
             best = self._new_face(obs)
         else:
-            self._fuse(best, obs)
+            self._fuse(best, best_obs)
         self._extend(best, obs)
         self.merge_neighbours(best)
         self._register(best)
@@ -187,11 +258,15 @@ class WallMap:
     def merge_neighbours(self, face: WallFace) -> None:
         """Fuse into `face` every neighbour with the same orientation that passes the χ² gate against it and
         overlaps it (or leaves at most `overlap_gap_m`): two pieces of one wall face seen apart at first."""
-        for other in self.candidates(face.mean):
+        for other in self.candidates(face.local_mean[1], *self._ends(face)):
             if other.id == face.id or not np.isfinite(other.s_range[0]):
                 continue
             self.comparisons += 1
-            if pps_mahalanobis_sq(face.mean, face.cov, other.mean, other.cov) > self.config["gate_chi2"]:
+            mean, J = shift_pps_origin(other.local_mean, face.origin - other.origin)
+            if (
+                pps_mahalanobis_sq(face.local_mean, face.local_cov, mean, J @ other.local_cov @ J.T)
+                > self.config["gate_chi2"]
+            ):
                 continue
             if self._gap(face, face.along(self._ends(other))) > self.config["overlap_gap_m"]:
                 continue
@@ -201,7 +276,9 @@ class WallMap:
         """Fuse `other` into `face` and drop it. Their open windows share one pose error when they started
         within `pose_correlation_s` and are pooled, else the older one is closed first; the closed parts
         are averaged by information but keep the smaller of the two covariances, not their product (the two
-        pieces were seen along the same trajectory, with the same pose errors)."""
+        pieces were seen along the same trajectory, with the same pose errors). `other`'s estimates are
+        first shifted to `face`'s anchor."""
+        self._rebase(other, face.origin)
         wa, wb = face.window, other.window
         if abs(wa["start"] - wb["start"]) <= self.config["pose_correlation_s"]:
             shift = np.zeros(3)
@@ -234,10 +311,33 @@ class WallMap:
             face.votes = other.votes
         self.remove(other.id)
 
+    @staticmethod
+    def _rebase(face: WallFace, origin: np.ndarray) -> None:
+        """Measure the offsets of `face`'s estimates (open window, closed part, current estimate) from
+        `origin` instead of its anchor, to first order; its anchor and extent stay (they place its votes
+        and its extent along the wall). Information matrices transform with J⁻¹: Λ' = J⁻ᵀ Λ J⁻¹."""
+        delta = origin - face.origin
+        w = face.window
+        mean_w = np.linalg.solve(w["info"], w["eta"])
+        mean_w, J = shift_pps_origin(mean_w, delta)
+        J_inv = np.linalg.inv(J)
+        w["info"] = J_inv.T @ w["info"] @ J_inv
+        w["eta"] = w["info"] @ mean_w
+        w["fit_info"] = J_inv.T @ w["fit_info"] @ J_inv
+        w["pose_sum"] = J @ w["pose_sum"] @ J.T
+        if face.closed is not None:
+            mean_c, J_c = shift_pps_origin(face.closed[0], delta)
+            face.closed = (mean_c, J_c @ face.closed[1] @ J_c.T)
+        face.local_mean, J_m = shift_pps_origin(face.local_mean, delta)
+        face.local_cov = J_m @ face.local_cov @ J_m.T
+
     def _new_face(self, obs: Observation) -> WallFace:
+        """A face anchored at the centroid of the observation's points (on the wall: the extent along it
+        is measured from there)."""
+        obs = obs.at(np.array([*obs.points[:, :2].mean(axis=0), 0.0]))
         face = WallFace(
             self._next,
-            obs.points[:, :2].mean(axis=0),
+            obs.origin[:2].copy(),
             obs.pps.copy(),
             obs.cov.copy(),
             [np.inf, -np.inf],
@@ -283,8 +383,8 @@ class WallMap:
         est = self._window_estimate(face)
         if face.closed is not None:
             est = _fuse2(face.closed, est)
-        face.mean, face.cov = est[0].copy(), est[1].copy()
-        face.mean[1] = float(wrap_angle(face.mean[1]))
+        face.local_mean, face.local_cov = est[0].copy(), est[1].copy()
+        face.local_mean[1] = float(wrap_angle(face.local_mean[1]))
 
     def _fuse(self, face: WallFace, obs: Observation) -> None:
         if obs.time - face.window["start"] > self.config["pose_correlation_s"]:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipelines.core.angles import wrap_angle
 from pipelines.core.plane_space import (
     DegeneratePlaneError,
     PlaneFit,
@@ -78,7 +79,9 @@ def extract_patches(
     if len(P_c) < min_pts:
         return []
     P_g = P_c @ R_world_cam.T
-    phi = np.arctan2(N_g[:, 1], N_g[:, 0])
+    # azimuths relative to the camera's heading: the histogram's bins then do not depend on the world's yaw
+    heading = np.arctan2(R_world_cam[1, 2], R_world_cam[0, 2])
+    phi = wrap_angle(np.arctan2(N_g[:, 1], N_g[:, 0]) - heading)
     bin_az = np.radians(config["azimuth_bin_deg"])
     n_bins = max(round(2 * np.pi / bin_az), 8)
     hist = np.bincount(((phi + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins, minlength=n_bins)
@@ -86,7 +89,7 @@ def extract_patches(
     peaks = _peaks(hist.astype(float), min_pts / 4, max(int(window / bin_az), 1), circular=True)
     if not len(peaks):
         return []
-    peak_phi = -np.pi + (peaks + 0.5) * (2 * np.pi / n_bins)
+    peak_phi = heading - np.pi + (peaks + 0.5) * (2 * np.pi / n_bins)
     # circular nearness as the cosine of the azimuth difference: no wrapping needed
     cos = (
         N_g[:, :2] @ np.stack([np.cos(peak_phi), np.sin(peak_phi)]) / np.hypot(N_g[:, 0], N_g[:, 1])[:, None]

@@ -18,7 +18,8 @@ def obs(
     fit_sd: float = 0.01,
     pose_sd: float = 0.0,
 ) -> Observation:
-    """A wall observation (θ = π/2, φ, d) with points on the plane between `along` (metres)."""
+    """A wall observation (θ = π/2, φ, d; the offset from the world origin) with points on the plane
+    between `along` (metres)."""
     pps = np.array([np.pi / 2, phi, d])
     n, _ = pps_to_plane(pps)
     u = np.array([-n[1], n[0], 0.0])
@@ -26,7 +27,7 @@ def obs(
     pts = n * d + s[:, None] * u + np.array([0.0, 0.0, 1.0])
     cov_fit = np.diag([1e-4, np.radians(1.0) ** 2, fit_sd**2])
     cov_pose = np.diag([0.0, 0.0, pose_sd**2]) + np.diag([1e-8, 1e-8, 0.0]) * (pose_sd > 0)
-    return Observation(pps, cov_fit, cov_pose, pts, t, frame)
+    return Observation(pps, cov_fit, cov_pose, np.zeros(3), pts, t, frame)
 
 
 def test_a_wall_seen_at_plus_and_minus_180_degrees_stays_one_wall() -> None:
@@ -67,7 +68,7 @@ def test_candidates_come_from_neighbouring_bins_only() -> None:
     for k, phi in enumerate(np.linspace(-np.pi, np.pi, 24, endpoint=False)):
         m.integrate(obs(phi, -2.0, 0.0, k))
     assert len(m.faces) == 24
-    near = m.candidates(np.array([np.pi / 2, np.pi, -2.0]))
+    near = m.candidates(np.pi, np.array([2.0, 1.0]), np.array([2.0, -1.0]))  # the face x = 2 facing −x
     assert 0 < len(near) <= 6
 
 

@@ -130,7 +130,7 @@ def test_the_dead_border_of_a_depth_image_is_no_evidence() -> None:
 
 def test_invalid_depth_votes_hole_inside_the_view_and_nothing_in_its_dead_border() -> None:
     cfg = defaults(sample_width=CAMERA.width)
-    pps = plane_to_pps(np.array([0.0, -1.0, 0.0]), -3.0)  # the wall y = 3, facing the camera
+    pps = plane_to_pps(np.array([0.0, -1.0, 0.0]), 0.0)  # the wall y = 3 (offset 0 from its anchor)
     face = WallFace(1, np.array([0.0, 3.0]), pps, np.eye(3), [-2.0, 2.0], [0.0, 2.5], votes=VoteGrid(0.05))
     rays = grid_rays(CAMERA, 1).reshape(-1, 3)
     centre = np.array([0.0, 0.0, 1.2])

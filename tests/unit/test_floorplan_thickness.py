@@ -12,11 +12,11 @@ from tests.unit.test_floorplan_patches import defaults
 
 def face(fid: int, phi: float, d: float, s_range: tuple[float, float], sd: float = 0.01) -> WallFace:
     n = np.array([np.cos(phi), np.sin(phi)])
-    anchor = n * d
+    anchor = n * d  # on the plane: its offset from the anchor is 0
     return WallFace(
         fid,
         anchor,
-        np.array([np.pi / 2, phi, d]),
+        np.array([np.pi / 2, phi, 0.0]),
         np.diag([1e-6, 1e-6, sd**2]),
         list(s_range),
         [0.0, 2.5],
