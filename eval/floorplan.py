@@ -4,7 +4,10 @@
   eligible when parallel within 5° and the prediction's midpoint lies within 0.2 m of the truth's line;
   eligible pairs are matched one to one (Hungarian, maximizing IoU) and scored by the IoU of the two
   rectangles in the truth's wall plane; precision, recall and F1 at IoU 0.25 and 0.5 (SpatialLM,
-  SceneScript). Doors match doors and windows windows.
+  SceneScript). Doors match doors and windows windows. A true wall's quad spans z from its bottom (the
+  lowest floor_z of the rooms it separates) to its height. Door-less passages (archways) are scored
+  in the doors class: the method sees a hole from the floor up and cannot tell it from an open door
+  without a leaf (no synthetic door has one).
 - Rooms: polygons matched one to one by IoU (> 0.5), precision/recall/F1; at matched rooms, corners
   within 0.2 m (and their angles within 5°) are true positives (Structured3D / MonteFloor in metres).
 - Thickness MAE over matched walls whose thickness was observed (both faces seen), azimuth and offset
@@ -113,18 +116,24 @@ class Plan:
 
 
 def load_ground_truth(scan: Path) -> Plan:
-    """Walls, openings and rooms of gt/floorplan.json (the layout format, docs/ground-truth.md)."""
+    """Walls, openings and rooms of gt/floorplan.json (the layout format, docs/ground-truth.md).
+
+    A wall's quad rises from its bottom (the lowest `floor_z` of the rooms it names; 0 in files without
+    `rooms` or `floor_z`) to its height; passages become doors (the module docstring)."""
     path = Path(scan) / GT_FLOORPLAN
     try:
         data = json.loads(path.read_text())
+        floors = {r["id"]: float(r.get("floor_z", 0.0)) for r in data["rooms"]}
         walls, openings = [], []
         for w in data["walls"]:
             a, b = np.asarray(w["start"], float), np.asarray(w["end"], float)
-            walls.append(Quad(a, b, 0.0, float(w["height"]), thickness=float(w["thickness"])))
+            bottom = min((floors[i] for i in w.get("rooms", []) if i in floors), default=0.0)
+            walls.append(Quad(a, b, bottom, float(w["height"]), thickness=float(w["thickness"])))
             u = (b - a) / np.linalg.norm(b - a)
             for o in w.get("openings", []):
                 s0, s1 = o["along"]
-                openings.append(Quad(a + u * s0, a + u * s1, float(o["z"][0]), float(o["z"][1]), o["kind"]))
+                kind = "door" if o["kind"] in gt_files.PASSABLE_KINDS else o["kind"]
+                openings.append(Quad(a + u * s0, a + u * s1, float(o["z"][0]), float(o["z"][1]), kind))
         rooms = [np.asarray(r["polygon"], float) for r in data["rooms"]]
     except FileNotFoundError:
         raise BadInputError(path, "missing (the ground-truth scan needs gt/floorplan.json)") from None

@@ -3,10 +3,10 @@ a synthetic scan's trajectory through its ground-truth layout, a simulated detec
 categorization — one trace per policy.
 
 What the simulation reads from the scan (gt/ files, by their documented format; nothing of
-pipelines/synth is imported): the walls with their doors and the rooms (gt/layout.json), the objects
-(label, box), the true trajectory (gt/trajectory.parquet, resampled every `step_s`, heading = direction
-of travel) and the label set (scan.json). What the methods get: the place polygons and walls (as a
-floor plan would give them) and the detections.
+pipelines/synth is imported): the walls with their doors and passages and the rooms (gt/layout.json),
+the objects (label, box), the true trajectory (gt/trajectory.parquet, resampled every `step_s`,
+heading = direction of travel) and the label set (scan.json). What the methods get: the place polygons
+and walls (as a floor plan would give them) and the detections.
 
 The simulated detector (its own model, see SIM_CONFIG): an object is seen when its centre is within
 the field of view (widened by half its angular width), within `camera_range_m` and not behind a wall;
@@ -30,7 +30,7 @@ from pipelines.core.categorical import entropy
 from pipelines.core.geometry2d import segments_cross, subtract_intervals
 from pipelines.errors import BadInputError
 from pipelines.io.scan_reader import Scan
-from pipelines.io.tables.gt import LAYOUT_JSON, TRAJECTORY
+from pipelines.io.tables.gt import LAYOUT_JSON, PASSABLE_KINDS, TRAJECTORY
 from pipelines.places.categorize import PlaceFilter, label_rows
 from pipelines.places.geometry import Places
 from pipelines.places.knowledge import knowledge_base
@@ -62,7 +62,7 @@ def load_world(scan_dir: Path, step_s: float, stops: bool = True) -> World:
         layout = json.loads(layout_path.read_text())
         segs = []
         for w in layout["walls"]:
-            doors = [tuple(o["along"]) for o in w.get("openings", []) if o["kind"] == "door"]
+            doors = [tuple(o["along"]) for o in w.get("openings", []) if o["kind"] in PASSABLE_KINDS]
             segs.append(subtract_intervals(np.asarray(w["start"], float), np.asarray(w["end"], float), doors))
         rooms = layout["rooms"]
         places = Places(

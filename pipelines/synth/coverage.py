@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 
+from pipelines.synth.grid import robot_floor
 from pipelines.synth.layout import Layout
 from pipelines.synth.render import Renderer, world_rays
 from pipelines.synth.scene import KIND_NAMES, SceneMesh
@@ -38,8 +39,9 @@ def coverage_stride(width: int) -> int:
 class CoverageCheck:
     """What a drive sees on the coarse pixel grid, and line-of-sight tests for candidate viewpoints."""
 
-    def __init__(self, renderer: Renderer, config: dict):
-        self.renderer, self.config = renderer, config
+    def __init__(self, renderer: Renderer, config: dict, floor_z: float = 0.0):
+        """`floor_z`: z of the floor the robot drives on (grid.robot_floor)."""
+        self.renderer, self.config, self.floor_z = renderer, config, floor_z
         cam = renderer.camera
         self.stride = coverage_stride(cam.width)
         grid = renderer.directions.reshape(cam.height, cam.width, 3)[:: self.stride, :: self.stride]
@@ -81,7 +83,7 @@ class CoverageCheck:
         cam_xy = bases + cfg["camera_forward"] * to / np.maximum(
             np.linalg.norm(to, axis=1, keepdims=True), 1e-9
         )
-        cams = np.column_stack([cam_xy, np.full(len(bases), cfg["camera_height"])])
+        cams = np.column_stack([cam_xy, np.full(len(bases), self.floor_z + cfg["camera_height"])])
         d = points[None, :, :] - cams[:, None, :]  # (C, K, 3)
         dist = np.linalg.norm(d, axis=2)
         elevation = np.arctan2(d[..., 2], np.linalg.norm(d[..., :2], axis=2))
@@ -132,7 +134,7 @@ def plan_coverage(
     Looks are planned on the drive sampled at `fps` (frames = 0), where every look's hold yields a
     frame; a fixed `frames` count then samples the same drive (and the report checks those frames).
     """
-    check = CoverageCheck(renderer, config)
+    check = CoverageCheck(renderer, config, robot_floor(layout))
     planning = {**config, "frames": 0}
     rng = np.random.default_rng([seed, 3])
     mesh = renderer.mesh

@@ -7,9 +7,20 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pipelines.synth.layout import Layout, Wall
+from pipelines.synth.layout import PASSABLE_KINDS, Layout, Room, Wall
 
 _SHIFT = 4  # cv2.fillPoly sub-pixel bits
+MAX_STEP_M = 0.02  # the robot cannot climb a floor step higher than this
+
+
+def robot_floor(layout: Layout) -> float:
+    """z of the floor the robot drives on: the first room's."""
+    return layout.rooms[0].floor_z
+
+
+def on_robot_floor(layout: Layout, room: Room) -> bool:
+    """Whether the robot can enter the room: its floor is within MAX_STEP_M of the robot's floor."""
+    return abs(room.floor_z - robot_floor(layout)) <= MAX_STEP_M
 
 
 def box_corners(centre: np.ndarray, size: np.ndarray, yaw: float) -> np.ndarray:
@@ -19,7 +30,7 @@ def box_corners(centre: np.ndarray, size: np.ndarray, yaw: float) -> np.ndarray:
     return np.asarray(centre[:2]) + half @ np.array([[c, s], [-s, c]])
 
 
-def wall_pieces_2d(wall: Wall, kinds: tuple[str, ...] = ("door",)) -> list[np.ndarray]:
+def wall_pieces_2d(wall: Wall, kinds: tuple[str, ...] = PASSABLE_KINDS) -> list[np.ndarray]:
     """Footprint rectangles (4, 2) of a wall without the spans of its openings of the given kinds."""
     cuts = sorted(o.along for o in wall.openings if o.kind in kinds)
     edges = [0.0, *[v for span in cuts for v in span], wall.length]
@@ -66,10 +77,14 @@ class Grid:
         return self.fill(np.zeros(self.shape, np.uint8), polygon, 1).astype(bool)
 
     def free_space(self, layout: Layout, max_object_bottom: float = 1.0) -> np.ndarray:
-        """True where the floor is inside a room and not under a wall (doors are passable) or an object."""
+        """True where the floor is inside a room on the robot's floor level (on_robot_floor) and not under
+        a wall (doors and passages are passable) or an object."""
         free = np.zeros(self.shape, np.uint8)
         for room in layout.rooms:
             self.fill(free, np.asarray(room.polygon), 1)
+        for room in layout.rooms:  # after all rooms: a step's edge belongs to no free room
+            if not on_robot_floor(layout, room):
+                self.fill(free, np.asarray(room.polygon), 0)
         for wall in layout.walls:
             for piece in wall_pieces_2d(wall):
                 self.fill(free, piece, 0)

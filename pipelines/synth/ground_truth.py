@@ -1,5 +1,6 @@
 """Ground truth of a synthetic scan, in gt/: every file through its declaration in
-pipelines/io/tables/gt.py (names and schemas; docs/ground-truth.md describes them)."""
+pipelines/io/tables/gt.py (names and schemas; docs/ground-truth.md describes them), in the world frame
+(world_frame.py: the layout, poses and surface samples are moved from the layout's own frame)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import open3d as o3d
 from pipelines.io.tables import gt
 from pipelines.synth.layout import Layout
 from pipelines.synth.scene import KIND_NAMES, STUFF_NONE, SceneMesh
+from pipelines.synth.world_frame import WorldFrame
 
 
 class Visibility:
@@ -46,8 +48,11 @@ def write_ground_truth(
     session: int,
     points_per_m2: float,
     seed: int,
+    world: WorldFrame,
 ) -> None:
-    """Write every gt/ file of one session into the scan folder `scan`."""
+    """Write every gt/ file of one session into the scan folder `scan`; `layout`, `mesh` and `poses`
+    are in the layout's frame, the files in the world frame of `world`."""
+    layout, poses = world.layout(layout), world.poses(poses)
     gt.FLOORPLAN_JSON.write(layout.to_json(objects=False), scan)
     gt.LAYOUT_JSON.write(layout.to_json(), scan)
     category = {r.id: r.category for r in layout.rooms}
@@ -80,7 +85,7 @@ def write_ground_truth(
     gt.VISIBILITY_JSON.write(visibility.to_json(), scan)
     points, tri = sample_surface(mesh, points_per_m2, np.random.default_rng(seed))
     elem = mesh.tri_element[tri]
-    cloud = o3d.t.geometry.PointCloud(o3d.core.Tensor(points.astype(np.float32)))
+    cloud = o3d.t.geometry.PointCloud(o3d.core.Tensor(world.points(points).astype(np.float32)))
     cloud.point["instance"] = o3d.core.Tensor(mesh.instance[elem][:, None].astype(np.int32))
     cloud.point["stuff"] = o3d.core.Tensor(mesh.stuff[elem][:, None].astype(np.uint8))
     o3d.t.io.write_point_cloud(str(gt.INSTANCES_PLY.path(scan)), cloud)

@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.errors import BadInputError
+from pipelines.io.tables.gt import PASSABLE_KINDS as PASSABLE_KINDS  # openings one walks through
 
 FORMAT = "semmap-layout/1"
 OPENING_KINDS = ("door", "window", "passage")
-PASSABLE_KINDS = ("door", "passage")  # openings from the floor up that one walks through
 OBJECT_SHAPES = ("box", "table", "chair", "shelf")
 
 
@@ -110,11 +110,35 @@ class Layout:
 
     def wall_bottom(self, wall: Wall) -> float:
         """z of a wall's bottom: the lowest floor of the rooms it separates (0 when it names none)."""
+        return min(self._wall_floors(wall), default=0.0)
+
+    def wall_top_floor(self, wall: Wall) -> float:
+        """The highest floor of the rooms a wall separates (0 when it names none): the top of a step."""
+        return max(self._wall_floors(wall), default=0.0)
+
+    def _wall_floors(self, wall: Wall) -> list[float]:
         floors = {r.id: r.floor_z for r in self.rooms}
-        return min((floors[i] for i in wall.rooms if i in floors), default=0.0)
+        return [floors[i] for i in wall.rooms if i in floors]
 
     def with_objects(self, objects: tuple[SceneObject, ...]) -> Layout:
         return replace(self, objects=tuple(objects))
+
+    def transformed(self, offset: tuple[float, float], yaw: float) -> Layout:
+        """The same layout in another frame: every x, y rotated by `yaw` (rad) about z, then moved by
+        `offset`; object yaws turn by `yaw`; heights, floors, thicknesses and openings stay."""
+        c, s = math.cos(yaw), math.sin(yaw)
+
+        def xy(p: tuple[float, ...]) -> tuple[float, float]:
+            return (c * p[0] - s * p[1] + offset[0], s * p[0] + c * p[1] + offset[1])
+
+        return replace(
+            self,
+            rooms=tuple(replace(r, polygon=tuple(xy(p) for p in r.polygon)) for r in self.rooms),
+            walls=tuple(replace(w, start=xy(w.start), end=xy(w.end)) for w in self.walls),
+            objects=tuple(
+                replace(o, centre=(*xy(o.centre), o.centre[2]), yaw=o.yaw + yaw) for o in self.objects
+            ),
+        )
 
     def to_json(self, *, objects: bool = True) -> dict[str, Any]:
         data: dict[str, Any] = {

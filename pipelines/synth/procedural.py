@@ -18,8 +18,8 @@ import cv2
 import numpy as np
 
 from pipelines.synth.catalog import CLASSES, ROOM_TABLE, ObjectClass, in_label_set
-from pipelines.synth.grid import Grid, box_corners, wall_pieces_2d
-from pipelines.synth.layout import Layout, Opening, Room, SceneObject, Wall
+from pipelines.synth.grid import Grid, box_corners, robot_floor, wall_pieces_2d
+from pipelines.synth.layout import PASSABLE_KINDS, Layout, Opening, Room, SceneObject, Wall
 
 _EPS = 1e-6
 _END_MARGIN = 0.3  # openings keep this far from wall ends (m)
@@ -255,7 +255,7 @@ def _walls(
             elif int(k) not in doors and rng.random() < config["extra_door_probability"] / 2:
                 doors[int(k)] = rng.uniform(*door_w)
     walls, next_opening = [], 1
-    for k, (a, b, _, nb) in enumerate(edges):
+    for k, (a, b, ci, nb) in enumerate(edges):
         length = float(np.linalg.norm(b - a))
         openings = []
         if k in doors:
@@ -277,6 +277,7 @@ def _walls(
                 round(thickness[k], 4),
                 height,
                 tuple(ops),
+                (ci + 1,) if nb is None else (ci + 1, nb + 1),  # room ids are cell index + 1
             )
         )
     return tuple(walls)
@@ -351,7 +352,7 @@ class _Furnisher:
         for wall, op in layout.openings:
             a, u = np.asarray(wall.start), (np.asarray(wall.end) - wall.start) / wall.length
             centre = a + u * (op.along[0] + op.along[1]) / 2
-            if op.kind == "door":
+            if op.kind in PASSABLE_KINDS:
                 zone = box_corners(centre, np.array([op.along[1] - op.along[0] + 0.2, 1.8]), wall.azimuth)
                 self.grid.fill(self.floor_blocked.view(np.uint8), zone, 1)
             zone = box_corners(centre, np.array([op.along[1] - op.along[0] + 0.1, 0.6]), wall.azimuth)
@@ -388,7 +389,8 @@ class _Furnisher:
         step = round(0.3 / _GRID_RES)
         rr, cc = np.nonzero((reach & ok)[::step, ::step])
         xy = self.grid.to_world(rr * step, cc * step)
-        eyes = np.column_stack([xy, np.full(len(xy), self.config["camera_height"])])
+        eye_z = robot_floor(self.layout) + self.config["camera_height"]
+        eyes = np.column_stack([xy, np.full(len(xy), eye_z)])
         self._eyes_cache = (self.walkable, eyes, rr * step, cc * step)
         return self._eyes_cache[1:]
 
@@ -482,7 +484,7 @@ class _Furnisher:
         yaw = float(np.arctan2(*edge[self.rng.integers(len(edge))][::-1]))
         if self.rng.random() < 0.3:
             yaw = float(self.rng.uniform(-math.pi, math.pi))
-        return np.array([*xy, size[2] / 2]), yaw
+        return np.array([*xy, room.floor_z + size[2] / 2]), yaw
 
     def _against_wall(
         self, room: Room, size: np.ndarray, cls: ObjectClass
@@ -502,7 +504,7 @@ class _Furnisher:
         half_t = wall.thickness / 2 if wall else 0.15
         n = np.array([-u[1], u[0]])  # inward (rooms are counter-clockwise)
         xy = foot + n * (half_t + size[1] / 2 + 0.01)
-        return np.array([*xy, cls.z + size[2] / 2]), float(np.arctan2(u[1], u[0]))
+        return np.array([*xy, room.floor_z + cls.z + size[2] / 2]), float(np.arctan2(u[1], u[0]))
 
     def _on(self, room: Room, size: np.ndarray) -> tuple[np.ndarray, float, int] | None:
         supports = [p for p in self.placed if p.obj.room == room.id and CLASSES[p.obj.label].support]
@@ -532,7 +534,7 @@ class _Furnisher:
         local = axis * (half + size[1] / 2 + 0.06) + np.array([-axis[1], axis[0]]) * along
         n = _rot(axis, t.yaw)
         xy = np.asarray(t.centre[:2]) + _rot(local, t.yaw)
-        return np.array([*xy, size[2] / 2]), float(np.arctan2(n[0], -n[1]))
+        return np.array([*xy, room.floor_z + size[2] / 2]), float(np.arctan2(n[0], -n[1]))
 
     def _fits(self, room: Room, centre: np.ndarray, size: np.ndarray, yaw: float, placement: str) -> bool:
         """No collision with placed objects or walls, off door zones, and the room stays walkable."""
@@ -585,7 +587,7 @@ class _Furnisher:
         doors = [
             np.round(self.grid.to_px(p)).astype(int) - offset
             for w, o in self.layout.openings
-            if o.kind == "door" and _point_on_boundary(poly, p := _opening_centre(w, o))
+            if o.kind in PASSABLE_KINDS and _point_on_boundary(poly, p := _opening_centre(w, o))
         ]
         ids = {int(labels[r, c]) for c, r in doors if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]}
         if len(ids) != 1 or 0 in ids:

@@ -1,8 +1,10 @@
 """Triangle meshes of a layout for ray casting, with a per-triangle table of what each triangle belongs to.
 
-Walls are boxes around their centreline, cut into pieces around their openings (beside, below and
-above each hole), and lengthened at corners so the joints close. Floor and ceiling are one polygon
-per room. Objects are boxes, box assemblies (table, chair, shelf) inside their box, or meshes.
+Walls are boxes around their centreline from their bottom (the lowest floor of their rooms) to their
+height, cut into pieces around their openings (beside, below and above each hole; passages are holes
+like doors), and lengthened at corners so the joints close. Floor (at the room's floor_z) and ceiling
+are one polygon per room; a step between two floors shows as the wall under a door or a riser. Objects
+are boxes, box assemblies (table, chair, shelf) inside their box, or meshes.
 Every triangle points to an *element* (a wall, a room's floor or ceiling, or an object); elements
 carry the stuff class, the instance id, an albedo and the texture axes of the material.
 """
@@ -19,6 +21,7 @@ from pipelines.synth.layout import Layout, SceneObject, Wall, polygon_area
 STUFF_NONE, STUFF_WALL, STUFF_FLOOR, STUFF_CEILING = 0, 1, 2, 3
 KIND_NAMES = {STUFF_NONE: "object", STUFF_WALL: "wall", STUFF_FLOOR: "floor", STUFF_CEILING: "ceiling"}
 TEXEL_M = 0.01  # texture texel size on every surface (m); the texture's finest detail is a few texels
+_RISER_M = 0.01  # thickness of the step face under an opening between floors of different heights
 
 _UNIT_BOX = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
 _BOX_FACES = np.array(
@@ -114,13 +117,19 @@ def _end_extensions(layout: Layout) -> dict[int, tuple[float, float]]:
     return ends
 
 
-def _wall_pieces(wall: Wall, ext: tuple[float, float]) -> np.ndarray:
-    """(K, 6) boxes (along-centre, z-centre, length, z-size, …) of the solid parts of a wall."""
+def _wall_pieces(wall: Wall, ext: tuple[float, float], bottom: float, step: float) -> np.ndarray:
+    """(K, 5) boxes (along start, along end, z0, z1, thickness) of the solid parts of a wall from `bottom`.
+
+    Under an opening that starts below `step` (the higher floor of the wall's rooms) a thin riser on the
+    centreline closes the step between the two floors, so no ray passes under the higher floor's edge.
+    """
     spans = sorted((o.along, o.z) for o in wall.openings)
     cuts = [-ext[0], *[v for along, _ in spans for v in along], wall.length + ext[1]]
-    pieces = [(s0, s1, 0.0, wall.height) for s0, s1 in zip(cuts[::2], cuts[1::2], strict=True) if s1 > s0]
+    t, h = wall.thickness, wall.height
+    pieces = [(s0, s1, bottom, h, t) for s0, s1 in zip(cuts[::2], cuts[1::2], strict=True) if s1 > s0]
     for (s0, s1), (z0, z1) in spans:
-        pieces += [(s0, s1, 0.0, z0)] * (z0 > 1e-6) + [(s0, s1, z1, wall.height)] * (z1 < wall.height - 1e-6)
+        pieces += [(s0, s1, bottom, z0, t)] * (z0 > bottom + 1e-6) + [(s0, s1, z1, h, t)] * (z1 < h - 1e-6)
+        pieces += [(s0, s1, z0, step, min(t, _RISER_M))] * (z0 < step - 1e-6)
     return np.array(pieces, float)
 
 
@@ -236,21 +245,19 @@ def build_scene(layout: Layout, seed: int = 0, distinct_faces: bool = False) -> 
     b = _Builder(seed, distinct_faces)
     ext = _end_extensions(layout)
     for w in layout.walls:
-        pieces = _wall_pieces(w, ext[w.id])
+        pieces = _wall_pieces(w, ext[w.id], layout.wall_bottom(w), layout.wall_top_floor(w))
         a = np.asarray(w.start)
         u = (np.asarray(w.end) - a) / w.length
         along = (pieces[:, 0] + pieces[:, 1]) / 2
         centres = np.column_stack([a + along[:, None] * u, (pieces[:, 2] + pieces[:, 3]) / 2])
-        sizes = np.column_stack(
-            [pieces[:, 1] - pieces[:, 0], np.full(len(pieces), w.thickness), pieces[:, 3] - pieces[:, 2]]
-        )
+        sizes = np.column_stack([pieces[:, 1] - pieces[:, 0], pieces[:, 4], pieces[:, 3] - pieces[:, 2]])
         verts, tris = boxes(centres, sizes, np.full(len(pieces), w.azimuth))
         b.add(verts, tris, STUFF_WALL, 0, w.id, b.rng.uniform(0.55, 0.9, 3), w.azimuth)
     for r in layout.rooms:
         poly = np.asarray(r.polygon, float)
         tri = triangulate_polygon(poly)
         for z, stuff, albedo in (
-            (0.0, STUFF_FLOOR, b.rng.uniform([0.35, 0.25, 0.15], [0.7, 0.55, 0.4])),
+            (r.floor_z, STUFF_FLOOR, b.rng.uniform([0.35, 0.25, 0.15], [0.7, 0.55, 0.4])),
             (r.height, STUFF_CEILING, b.rng.uniform(0.75, 0.95, 3)),
         ):
             b.add(np.column_stack([poly, np.full(len(poly), z)]), tri, stuff, 0, r.id, albedo, 0.0)

@@ -21,7 +21,7 @@ import numpy as np
 
 from pipelines.synth.catalog import CLASSES, ROOM_TABLE, in_label_set
 from pipelines.synth.grid import Grid, box_corners, wall_pieces_2d
-from pipelines.synth.layout import Layout, Room, SceneObject, Wall, polygon_area
+from pipelines.synth.layout import PASSABLE_KINDS, Layout, Room, SceneObject, Wall, polygon_area
 
 CHANGE_SHARES = {"moved": 0.5, "removed": 0.25, "added": 0.25}  # of round(fraction · objects) changes
 SAME_ROOM_PROBABILITY = 0.5  # a moved object stays in its room this often, else goes to another
@@ -75,7 +75,7 @@ class _Editor:
         for wall, op in layout.openings:
             a, u = np.asarray(wall.start), (np.asarray(wall.end) - wall.start) / wall.length
             centre, width = a + u * sum(op.along) / 2, op.along[1] - op.along[0]
-            if op.kind == "door":
+            if op.kind in PASSABLE_KINDS:
                 zone = np.array([width + DOOR_ZONE_M[0], DOOR_ZONE_M[1]])
                 self.door_zones.append(box_corners(centre, zone, wall.azimuth))
             zone = np.array([width + MOUNT_ZONE_M[0], MOUNT_ZONE_M[1]])
@@ -83,7 +83,7 @@ class _Editor:
         self.doors = [
             np.asarray(w.start) + (np.asarray(w.end) - w.start) * sum(o.along) / 2 / w.length
             for w, o in layout.openings
-            if o.kind == "door"
+            if o.kind in PASSABLE_KINDS
         ]
         self.grid = Grid.around(layout, GRID_RES_M)
         self.door_groups = self._door_groups(layout.objects)
@@ -136,9 +136,9 @@ class _Editor:
         if support is not None:
             placement, z = "on", obj.size[2] / 2
         elif self._against_wall(obj):
-            placement, z = "wall", obj.centre[2]
+            placement, z = "wall", obj.centre[2] - self._floor(obj.room)
         else:
-            placement, z = "floor", obj.centre[2]
+            placement, z = "floor", obj.centre[2] - self._floor(obj.room)
         others = [r for r in sorted(self.rooms) if r != obj.room]
         stay = not others or self.rng.random() < SAME_ROOM_PROBABILITY
         room = obj.room if stay else int(self.rng.choice(others))
@@ -174,7 +174,8 @@ class _Editor:
     def _place(
         self, obj: SceneObject, room_id: int, placement: str, z: float, away_from: np.ndarray | None = None
     ) -> SceneObject | None:
-        """Try TRIES poses of `placement` in the room (MIN_MOVE_M from `away_from`); the first valid one."""
+        """Try TRIES poses of `placement` in the room (MIN_MOVE_M from `away_from`); the first valid one.
+        `z`: the centre's height above the room's floor (above the support's top for `on`)."""
         room = self.rooms[room_id]
         size = np.asarray(obj.size)
         supports = [s for s in self.objects.values() if s.room == room_id and self._can_carry(s, size)]
@@ -217,9 +218,9 @@ class _Editor:
             foot = poly[k] + u * self.rng.uniform(size[0] / 2, lengths[k] - size[0] / 2)
             half_t = max((_half_thickness_at(foot, w) for w in self.layout.walls), default=0.0)
             xy = foot + np.array([-u[1], u[0]]) * (half_t + size[1] / 2 + 0.01)
-            return np.array([*xy, z]), float(np.arctan2(u[1], u[0])), None
+            return np.array([*xy, room.floor_z + z]), float(np.arctan2(u[1], u[0])), None
         xy = self.rng.uniform(poly.min(axis=0), poly.max(axis=0))
-        return np.array([*xy, z]), self.rng.uniform(-np.pi, np.pi), None
+        return np.array([*xy, room.floor_z + z]), self.rng.uniform(-np.pi, np.pi), None
 
     def _valid(self, obj: SceneObject, room: Room, placement: str, support: SceneObject | None) -> bool:
         corners = _footprint(obj)
@@ -237,7 +238,7 @@ class _Editor:
             return False
         if any(_intersect(corners, w) for w in self.walls):
             return False
-        hung = placement == "wall" and z0 > MOUNT_BOTTOM_M
+        hung = placement == "wall" and z0 - room.floor_z > MOUNT_BOTTOM_M
         if any(_intersect(corners, zone) for zone in (self.mount_zones if hung else self.door_zones)):
             return False
         if z0 >= FLOOR_LEVEL_M:
@@ -256,6 +257,10 @@ class _Editor:
                 return other
         return None
 
+    def _floor(self, room_id: int) -> float:
+        """z of a room's floor (0 for objects in no room)."""
+        return self.rooms[room_id].floor_z if room_id in self.rooms else 0.0
+
     def _can_carry(self, sup: SceneObject, size: np.ndarray) -> bool:
         cls = CLASSES.get(sup.label)
         return (
@@ -265,7 +270,7 @@ class _Editor:
         )
 
     def _against_wall(self, obj: SceneObject) -> bool:
-        if _bottom_top(obj)[0] > MOUNT_BOTTOM_M:
+        if _bottom_top(obj)[0] - self._floor(obj.room) > MOUNT_BOTTOM_M:
             return True
         grown = box_corners(np.asarray(obj.centre), np.asarray(obj.size[:2]) + 2 * WALL_GAP_M, obj.yaw)
         return any(_intersect(grown, w) for w in self.walls)

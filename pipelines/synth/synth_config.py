@@ -5,7 +5,7 @@ docs/synth.md holds keys_table() (a test keeps them equal); `semmap synth --set 
 
 from __future__ import annotations
 
-from pipelines.io.config import Param
+from pipelines.io.config import Param, Range
 
 POSE_MODELS = ("exact", "amcl-like", "drifting")
 DETECTORS = ("clean", "realistic", "harsh", "none")
@@ -91,6 +91,17 @@ SPEC: dict[str, Param] = {
         "≥ 0: this seed in every session (the same look: re-localization across sessions)",
     ),
     "gt_points_per_m2": Param(150.0, "density of gt/instances.ply surface samples (objects get ≥ 200 each)"),
+    "world_offset_m": Param(
+        [0.0, 0.0],
+        "world frame: x, y (m) added after the turn by world_yaw_deg; poses, covariances and gt/ are "
+        "written in it, the images do not change",
+        bounds=Range(-1e4, 1e4),
+    ),
+    "world_yaw_deg": Param(
+        0.0,
+        "world frame: turn (deg) about z of the layout's frame before world_offset_m",
+        bounds=Range(-360, 360),
+    ),
 }
 
 _HOME = {"building": "home", "corridor": False}

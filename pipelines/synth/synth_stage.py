@@ -5,6 +5,8 @@ second rendered after pipelines.synth.sessions.change_objects moved, removed or 
 the objects, driven on a new trajectory, with the list of changes in session2/gt/changes.json.
 Frames are rendered, given sensor noise and handed to the ScanWriter (and to the simulated
 detector) one at a time: memory stays flat in the number of frames. Output is all or nothing.
+The layout is planned and rendered in its own frame; poses, covariances and gt/ are written in the
+world frame (world_frame.py: keys world_yaw_deg and world_offset_m).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from pipelines.synth.render import Renderer
 from pipelines.synth.scene import build_scene
 from pipelines.synth.sensor import sensor_depth
 from pipelines.synth.sessions import change_objects
+from pipelines.synth.world_frame import WorldFrame
 
 STAGE = "synth"
 INPUTS: tuple[Input, ...] = ()  # generated from the configuration alone
@@ -127,6 +130,8 @@ def _session(
     renderer = Renderer(mesh, camera, look, int(config["texture_size"]))
     traj, unseen = plan_coverage(layout, renderer, config, seed)
     poses, covs = noisy_poses(traj, config, seed + 1)
+    world = WorldFrame.from_config(config)  # what is written is in the world frame, images are not moved
+    poses, covs = world.poses(poses), world.covariances(covs)
     rng = np.random.default_rng(seed + 2)
     detector = None
     if config["detector"] != "none":
@@ -170,10 +175,11 @@ def _session(
             session,
             config["gt_points_per_m2"],
             seed,
+            world,
         )
         if changes is not None:
             old_places.annotate(changes)
-            CHANGES_JSON.write(changes, writer.root)
+            CHANGES_JSON.write(world.changes(changes), writer.root)
     progress.finish()
     elapsed = time.perf_counter() - t0
     return {

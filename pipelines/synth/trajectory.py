@@ -23,8 +23,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from pipelines.errors import BadInputError
-from pipelines.synth.grid import Grid
-from pipelines.synth.layout import Layout
+from pipelines.synth.grid import Grid, robot_floor
+from pipelines.synth.layout import PASSABLE_KINDS, Layout
 
 _RES = 0.05
 _R_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # base x fwd, y left, z up
@@ -46,12 +46,14 @@ class Trajectory:
 @dataclass
 class Route:
     """The planned path before timing: dense 2 cm samples (M, 2), where the spins are (arc length, m),
-    and the free-space grid it was planned on (`ok`: where the robot's centre may be)."""
+    the free-space grid it was planned on (`ok`: where the robot's centre may be) and the z of the floor
+    the robot drives on (grid.robot_floor)."""
 
     dense: np.ndarray
     spin_s: np.ndarray
     grid: Grid
     ok: np.ndarray
+    floor_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -70,10 +72,14 @@ def plan_trajectory(layout: Layout, config: dict, seed: int) -> Trajectory:
 def plan_route(
     layout: Layout, config: dict, seed: int, extra: dict[int, list[np.ndarray]] | None = None
 ) -> Route:
-    """The path through every room's viewpoints (plus `extra` ones: room id → points) and the spins."""
+    """The path through every room's viewpoints (plus `extra` ones: room id → points) and the spins.
+
+    Rooms the robot cannot enter (a step, grid.on_robot_floor; or too narrow for its radius) get no
+    viewpoint: they are seen through their openings from the others."""
     grid = Grid.around(layout, _RES)
-    clearance = grid.clearance(grid.free_space(layout, max_object_bottom=config["camera_height"]))
-    ok = clearance > config["robot_radius"]
+    floor = robot_floor(layout)
+    clearance = grid.clearance(grid.free_space(layout, max_object_bottom=floor + config["camera_height"]))
+    ok = _reachable(clearance > config["robot_radius"])
     rooms = _viewpoints(layout, grid, ok, clearance)
     if not rooms:
         raise BadInputError(
@@ -85,7 +91,16 @@ def plan_route(
     waypoints, spins = _tour(layout, grid, rooms, config, np.random.default_rng([seed, 1]))
     path = _route(grid, ok, clearance, waypoints)
     dense, spin_s = _smooth(path, grid, clearance, config["robot_radius"], [waypoints[i] for i in spins])
-    return Route(dense, spin_s, grid, ok)
+    return Route(dense, spin_s, grid, ok, floor)
+
+
+def _reachable(ok: np.ndarray) -> np.ndarray:
+    """The largest 8-connected part of the free space: where the robot drives. A room inside another
+    part (a closet behind a door narrower than the robot) gets no viewpoint, never one it cannot reach."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(ok.astype(np.uint8), connectivity=8)
+    if n < 2:
+        return ok
+    return labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
 
 
 def _viewpoints(
@@ -131,7 +146,7 @@ def _tour(
     """Waypoints (viewpoints in depth-first room order, door centres between) and which ones spin."""
     doors: dict[tuple[int, int], np.ndarray] = {}
     for wall, op in layout.openings:
-        if op.kind != "door":
+        if op.kind not in PASSABLE_KINDS:
             continue
         a, b = np.asarray(wall.start), np.asarray(wall.end)
         u = (b - a) / wall.length
@@ -280,7 +295,7 @@ def drive(
         base = dense[i]
         d = np.asarray(lk.target[:2]) - base
         camera = base + forward * d / max(float(np.linalg.norm(d)), 1e-9)
-        rel = np.asarray(lk.target) - [*camera, config["camera_height"]]
+        rel = np.asarray(lk.target) - [*camera, route.floor_z + config["camera_height"]]
         # wrapped by synth's own rule on purpose: pipelines/synth/__init__.py
         pan = np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - heading[i]))) + aim[0]
         tilt = np.arctan2(rel[2], np.hypot(rel[0], rel[1])) + aim[1]
@@ -318,4 +333,5 @@ def drive(
     T_world_base = np.tile(np.eye(4), (n, 1, 1))
     T_world_base[:, :3, :3] = _rot_z(yaw)
     T_world_base[:, :2, 3] = xy
+    T_world_base[:, 2, 3] = route.floor_z
     return Trajectory(t, np.column_stack([xy, yaw]), T_base_cam, T_world_base @ T_base_cam)

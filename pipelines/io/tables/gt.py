@@ -22,6 +22,9 @@ PLACES_JSON = JsonDoc(f"{GT_DIR}/places.json")
 VISIBILITY_JSON = JsonDoc(f"{GT_DIR}/visibility.json")
 CHANGES_JSON = JsonDoc(f"{GT_DIR}/changes.json")
 INSTANCES_PLY = FileName(f"{GT_DIR}/instances.ply")
+# opening kinds of floorplan.json / layout.json one walks through (a window is not); the doors class of
+# `semmap eval floorplan` holds them all: a door-less passage looks like an open door without a leaf
+PASSABLE_KINDS = ("door", "passage")
 
 OBJECTS = Table(
     f"{GT_DIR}/objects.parquet",
