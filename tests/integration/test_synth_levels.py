@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 import pytest
+from click.testing import CliRunner
 
 from eval.floorplan import CONFIG, load_ground_truth, score
 from pipelines.io.config import resolve_config
@@ -20,6 +21,7 @@ from pipelines.synth.render import raycasting_scene
 from pipelines.synth.scene import STUFF_FLOOR, STUFF_WALL, build_scene
 from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.trajectory import plan_route
+from semmap_cli.main import cli
 
 GARAGE, CLOSET = 3, 4
 RADIUS = ["robot_radius=0.32"]  # a 0.64 m robot: the closet (0.65 m clear, 0.65 m door) is too narrow
@@ -139,3 +141,26 @@ def test_synth_writes_levels_and_the_truth_scores_perfectly(layout_file: Path, t
         assert report[element]["f1_25"] == report[element]["f1_50"] == 1.0
     assert report["rooms"]["f1"] == report["corners"]["f1"] == 1.0
     assert report["azimuth_error_deg"] == report["offset_error_m"] == report["thickness_mae_all_m"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["rooms"][2].update(floor_z=[0]), "room 3 floor_z must be a finite number"),
+        (lambda d: d["rooms"][2].update(floor_z=3.0), "room 3: height must lie above its floor"),
+        (lambda d: d["walls"][6].update(rooms=[1, 3, 2]), "wall 7: rooms must name one or two different"),
+        (lambda d: d["walls"][6].update(rooms=[1, 9]), "wall 7: unknown rooms [9]"),
+        (lambda d: d["walls"][6]["openings"][0].update(z=[-0.3, 2.0]), "opening 5: z [-0.3, 2.0] must lie"),
+    ],
+)
+def test_cli_names_bad_level_keys(tmp_path: Path, edit, message: str) -> None:
+    data = step_layout()
+    edit(data)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    res = CliRunner().invoke(
+        cli, ["synth", str(tmp_path / "never"), "--layout", str(bad), "--detector", "none"]
+    )
+    assert res.exit_code == 2
+    assert len(res.output.strip().splitlines()) == 1 and str(bad) in res.output and message in res.output
+    assert not (tmp_path / "never").exists()

@@ -98,6 +98,17 @@ def _edit(tmp_path: Path, fn) -> Path:
         (lambda d: d["objects"][0].update(size=[0, 1, 1]), "size must be positive"),
         (lambda d: d["objects"][0].update(mesh="nowhere.ply"), "not found"),
         (lambda d: d["rooms"][0].update(height="high"), "must be a finite number"),
+        (lambda d: d["rooms"][0].update(floor_z="low"), "room 1 floor_z must be a finite number"),
+        (lambda d: d["rooms"][0].update(floor_z=9.0), "room 1: height must lie above its floor"),
+        (lambda d: d["walls"][0].update(rooms=1), "must be a list of room ids"),
+        (lambda d: d["walls"][0].update(rooms=[99]), "unknown rooms \\[99\\]"),
+        (lambda d: d["walls"][0].update(rooms=[1, 1]), "rooms must name one or two different rooms"),
+        (
+            lambda d: d["walls"][0]["openings"].append(
+                {"id": 97, "kind": "passage", "along": [0, 0.1], "z": [-0.2, 2]}
+            ),
+            "must lie within the wall \\(0 to",
+        ),
     ],
 )
 def test_bad_layout_names_the_file(tmp_path: Path, edit, message: str) -> None:
