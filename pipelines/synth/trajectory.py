@@ -53,7 +53,7 @@ class Route:
     spin_s: np.ndarray
     grid: Grid
     ok: np.ndarray
-    floor_z: float = 0.0
+    floor_z: float
 
 
 @dataclass(frozen=True)

@@ -164,3 +164,18 @@ def test_cli_names_bad_level_keys(tmp_path: Path, edit, message: str) -> None:
     assert res.exit_code == 2
     assert len(res.output.strip().splitlines()) == 1 and str(bad) in res.output and message in res.output
     assert not (tmp_path / "never").exists()
+
+
+def test_old_floor_plans_without_levels_still_load(tmp_path: Path) -> None:
+    """A floorplan.json written before floor_z and walls' rooms: every wall rises from z = 0."""
+    data = step_layout()
+    for room in data["rooms"]:
+        room.pop("floor_z", None)
+    for wall in data["walls"]:
+        wall.pop("rooms")
+        for o in wall["openings"]:
+            o["z"][0] = max(o["z"][0], 0.0)
+    (tmp_path / "gt").mkdir()
+    (tmp_path / "gt" / "floorplan.json").write_text(json.dumps(data))
+    plan = load_ground_truth(tmp_path)
+    assert {q.z0 for q in plan.walls} == {0.0} and len(plan.walls) == 14 and len(plan.openings) == 6
