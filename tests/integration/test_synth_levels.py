@@ -179,3 +179,25 @@ def test_old_floor_plans_without_levels_still_load(tmp_path: Path) -> None:
     (tmp_path / "gt" / "floorplan.json").write_text(json.dumps(data))
     plan = load_ground_truth(tmp_path)
     assert {q.z0 for q in plan.walls} == {0.0} and len(plan.walls) == 14 and len(plan.openings) == 6
+
+
+def test_no_viewpoint_behind_a_door_narrower_than_the_robot(tmp_path: Path) -> None:
+    """A 1.4 × 1.4 m closet behind a 0.45 m door: roomy inside, unreachable. The planner used to give it
+    a viewpoint and drive through the wall to it; now the path keeps its clearance and stays out."""
+    data = step_layout()
+    data["rooms"][3]["polygon"] = [[5, 4], [6.4, 4], [6.4, 5.4], [5, 5.4]]
+    walls = {w["id"]: w for w in data["walls"]}
+    walls[4]["end"], walls[4]["openings"][0]["along"] = [6.4, 4], [0.3, 0.75]
+    walls[5]["start"] = walls[13]["start"] = [6.4, 4]
+    walls[11]["end"] = walls[12]["start"] = walls[14]["start"] = [5, 5.4]
+    walls[13]["end"] = walls[14]["end"] = [6.4, 5.4]
+    path = tmp_path / "closet.json"
+    path.write_text(json.dumps(data))
+    layout = Layout.load(path)
+    cfg = resolve_config(SPEC, PRESETS, "tiny")
+    route = plan_route(layout, cfg, 0)
+    clearance = route.grid.clearance(route.grid.free_space(layout, 1.0 + cfg["camera_height"]))
+    col, row = np.round(route.grid.to_px(route.dense)).astype(int).T
+    assert clearance[row, col].min() >= 0.8 * cfg["robot_radius"]
+    contour = np.asarray(data["rooms"][3]["polygon"], np.float32)
+    assert max(cv2.pointPolygonTest(contour, (float(x), float(y)), True) for x, y in route.dense) < 0.2
