@@ -80,6 +80,7 @@ def run(
     progress = progress or SilentProgress()
     seed = int(config["seed"])
     layout = load_layout(config)
+    world = WorldFrame.from_config(config)  # what is written is in the world frame, images are not moved
     sessions = [(1, layout, None)]
     if config["sessions"] == 2:
         changed, changes = change_objects(layout, float(config["change"]), seed + 1)
@@ -105,6 +106,7 @@ def run(
                     seed + 1000 * (session - 1),
                     session,
                     changes,
+                    world,
                     progress,
                     overwrite=force and len(sessions) == 1,
                 )
@@ -119,6 +121,7 @@ def _session(
     seed: int,
     session: int,
     changes: list[dict] | None,
+    world: WorldFrame,
     progress: Progress,
     *,
     overwrite: bool,
@@ -130,7 +133,6 @@ def _session(
     renderer = Renderer(mesh, camera, look, int(config["texture_size"]))
     traj, unseen = plan_coverage(layout, renderer, config, seed)
     poses, covs = noisy_poses(traj, config, seed + 1)
-    world = WorldFrame.from_config(config)  # what is written is in the world frame, images are not moved
     poses, covs = world.poses(poses), world.covariances(covs)
     rng = np.random.default_rng(seed + 2)
     detector = None

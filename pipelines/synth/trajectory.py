@@ -1,7 +1,9 @@
 """The robot's drive through a layout: a smooth path through every room, and the camera on a pan-tilt unit.
 
-Every room gets a viewpoint (its most open spot; large rooms two). Rooms are visited depth-first
-over the doors, and the path goes through the centre of each door it crosses: shortest paths on the
+Every room the robot can enter gets a viewpoint (its most open spot; large rooms two): the robot keeps
+to the first room's floor level and to the largest connected part of the free space, so a room behind
+a step or too narrow for it is only seen through its openings. Rooms are visited depth-first over the
+doors and passages, and the path goes through the centre of each one it crosses: shortest paths on the
 free-space grid (cost rising near obstacles) join the waypoints, a smoothing spline through them is
 driven at constant speed, and at some viewpoints the robot turns 360° in place. The base heads
 along the path; the camera, `camera_height` above the floor and `camera_forward` ahead of the base

@@ -10,6 +10,7 @@ import numpy as np
 import open3d as o3d
 import pyarrow.parquet as pq
 import pytest
+from click.testing import CliRunner
 
 from eval.floorplan import CONFIG, load_ground_truth, score
 from pipelines.io.config import resolve_config
@@ -18,6 +19,7 @@ from pipelines.synth import synth_stage
 from pipelines.synth.layout import Layout
 from pipelines.synth.synth_config import PRESETS, SPEC
 from pipelines.synth.world_frame import WorldFrame
+from semmap_cli.main import cli
 
 OFFSET, YAW_DEG = (25.0, -18.0), 37.0
 BASE = ["detector='none'", "gt_points_per_m2=20.0", "frames=12", "poses='amcl-like'", "sessions=2"]
@@ -122,3 +124,9 @@ def test_changes_moved(scans: tuple[Path, Path]) -> None:
                 assert np.allclose(b[key], G.points(np.asarray([a[key]]))[0])
         if a["old_yaw"] is not None:
             assert b["old_yaw"] == pytest.approx(a["old_yaw"] + G.yaw)
+
+
+def test_bad_world_offset_is_one_line_and_writes_nothing(tmp_path: Path) -> None:
+    res = CliRunner().invoke(cli, ["synth", str(tmp_path / "never"), "--set", "world_offset_m=[1.0]"])
+    assert res.exit_code == 2 and "world_offset_m" in res.output and len(res.output.strip().splitlines()) == 1
+    assert not (tmp_path / "never").exists()
