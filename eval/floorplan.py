@@ -12,7 +12,7 @@
   within 0.2 m (and their angles within 5°) are true positives (Structured3D / MonteFloor in metres).
 - Thickness MAE over matched walls whose thickness was observed (both faces seen), azimuth and offset
   errors of matched walls, and the mean NEES of the walls' (φ, d) face estimates against the true face
-  (χ²₂: expected 2).
+  (χ²₂: expected 2), with d measured from the true wall's midpoint (origin-free).
 
 Per-item matches (matches.parquet, `match_rows`): each matched pair of walls, doors, windows and rooms
 with its IoU and distance, and the unmatched predictions (`fp`) and truths (`fn`) of each element.
@@ -37,7 +37,7 @@ from shapely.geometry import Polygon
 
 from eval.metrics import mean_of, prf
 from eval.report import Report, default_out
-from pipelines.core.plane_space import azimuth_difference
+from pipelines.core.plane_space import azimuth_difference, shift_pps_origin
 from pipelines.draw import Key, legend
 from pipelines.errors import BadInputError
 from pipelines.io.config import Param, resolve_config
@@ -327,12 +327,17 @@ def wall_errors(pred: list[Quad], gt: list[Quad], matches: list[tuple[int, int, 
         n_p = np.array([-p.direction[1], p.direction[0]])
         off.append(abs(n_p @ (0.5 * (g.start + g.end) - p.start)))
         if p.pps is not None and p.pps_cov is not None:
+            # offsets measured from the true wall's midpoint m (on its centreline, where the true face
+            # lies thickness/2 away): the NEES then does not depend on where the world origin is
             n_face = np.array([np.cos(p.pps[1]), np.sin(p.pps[1])])
             n_g = np.array([-g.direction[1], g.direction[0]])
             n_g = n_g if n_g @ n_face >= 0 else -n_g
-            d_g = n_g @ g.start + g.thickness / 2
-            delta = np.array([azimuth_difference(p.pps[1], np.arctan2(n_g[1], n_g[0])), p.pps[2] - d_g])
-            S = p.pps_cov[1:, 1:]
+            m = 0.5 * (g.start + g.end)
+            pps_m, J = shift_pps_origin(p.pps, np.array([m[0], m[1], 0.0]))
+            delta = np.array(
+                [azimuth_difference(p.pps[1], np.arctan2(n_g[1], n_g[0])), pps_m[2] - g.thickness / 2]
+            )
+            S = (J @ p.pps_cov @ J.T)[1:, 1:]
             if np.linalg.det(S) > 0:
                 nees.append(float(delta @ np.linalg.solve(S, delta)))
 

@@ -122,3 +122,16 @@ def pose_differences(T: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
     T, T_ref = T.reshape(-1, 4, 4), T_ref.reshape(-1, 4, 4)
     dR = T[:, :3, :3] @ np.swapaxes(T_ref[:, :3, :3], -1, -2)
     return np.concatenate([T[:, :3, 3] - T_ref[:, :3, 3], so3_log(dR).reshape(-1, 3)], axis=1)
+
+
+def camera_heading(R_world_cam: np.ndarray) -> float:
+    """Azimuth (rad) of a camera's optical axis about the world's z (up) axis."""
+    return float(np.arctan2(R_world_cam[1, 2], R_world_cam[0, 2]))
+
+
+def level_rotation(R_world_cam: np.ndarray) -> np.ndarray:
+    """R_level_cam: the camera's rotation with its heading taken out, Rz(−heading)·R. The level frame is
+    gravity-aligned with x along the camera's heading, so directions in it do not depend on the world's
+    yaw: the same view gives the same numbers (up to float64 rounding) however the world is turned."""
+    c, s = np.cos(camera_heading(R_world_cam)), np.sin(camera_heading(R_world_cam))
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R_world_cam

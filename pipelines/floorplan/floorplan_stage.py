@@ -98,7 +98,7 @@ class FloorplanBuilder:
 
     def _levels(self, fp: FramePoints, T: np.ndarray) -> None:
         """Histogram the heights of floor-facing and ceiling-facing samples."""
-        nz = fp.normals_grav[..., 2]
+        nz = fp.normals_level[..., 2]
         z = fp.points_cam @ T[:3, :3][2].astype(np.float32) + T[2, 3]
         for k, sel in enumerate(
             (fp.normal_ok & (nz > _LEVEL_NORMAL_Z), fp.normal_ok & (nz < -_LEVEL_NORMAL_Z))

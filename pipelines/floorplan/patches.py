@@ -25,7 +25,10 @@ from pipelines.core.plane_space import (
     depth_quantization_variance,
     fit_plane_moments,
 )
+from pipelines.core.se3 import camera_heading
 from pipelines.floorplan.wall_points import FramePoints
+
+_MEAN_SHIFT_STEPS = 20  # at most this many mean-shift steps per cluster centre (they settle in a few)
 
 
 @dataclass
@@ -74,14 +77,13 @@ def extract_patches(
     Degenerate patches are counted in `counts["degenerate_patches"]` when given."""
     sel = fp.wall.ravel()
     P_c = fp.points_cam.reshape(-1, 3)[sel].astype(np.float64)
-    N_g = fp.normals_grav.reshape(-1, 3)[sel].astype(np.float64)
+    N_l = fp.normals_level.reshape(-1, 3)[sel].astype(np.float64)
     min_pts = min_patch_points(fp, config)
     if len(P_c) < min_pts:
         return []
     P_g = P_c @ R_world_cam.T
-    # azimuths relative to the camera's heading: the histogram's bins then do not depend on the world's yaw
-    heading = np.arctan2(R_world_cam[1, 2], R_world_cam[0, 2])
-    phi = wrap_angle(np.arctan2(N_g[:, 1], N_g[:, 0]) - heading)
+    # azimuths relative to the camera's heading (the level frame): nothing here depends on the world's yaw
+    phi = np.arctan2(N_l[:, 1], N_l[:, 0])
     bin_az = np.radians(config["azimuth_bin_deg"])
     n_bins = max(round(2 * np.pi / bin_az), 8)
     hist = np.bincount(((phi + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins, minlength=n_bins)
@@ -89,15 +91,24 @@ def extract_patches(
     peaks = _peaks(hist.astype(float), min_pts / 4, max(int(window / bin_az), 1), circular=True)
     if not len(peaks):
         return []
-    peak_phi = heading - np.pi + (peaks + 0.5) * (2 * np.pi / n_bins)
+    peak_phi = -np.pi + (peaks + 0.5) * (2 * np.pi / n_bins)
     # circular nearness as the cosine of the azimuth difference: no wrapping needed
-    cos = (
-        N_g[:, :2] @ np.stack([np.cos(peak_phi), np.sin(peak_phi)]) / np.hypot(N_g[:, 0], N_g[:, 1])[:, None]
-    )
+    h_unit = N_l[:, :2] / np.hypot(N_l[:, 0], N_l[:, 1])[:, None]
+    cos = h_unit @ np.stack([np.cos(peak_phi), np.sin(peak_phi)])
+    # mean shift: each peak moves to the mean direction of the normals within the window until it
+    # settles, so a count crossing a bin border (float rounding, a turned world) does not move a cluster
+    for _ in range(_MEAN_SHIFT_STEPS):
+        mean_dir = np.stack([h_unit.T @ (cos[:, k] > np.cos(window)) for k in range(len(peak_phi))])
+        moved = np.arctan2(mean_dir[:, 1], mean_dir[:, 0])
+        settled = np.abs(wrap_angle(moved - peak_phi)).max() < 1e-9
+        peak_phi = moved
+        cos = h_unit @ np.stack([np.cos(peak_phi), np.sin(peak_phi)])
+        if settled:
+            break
     nearest = np.argmax(cos, axis=1)
     near = cos[np.arange(len(phi)), nearest] > np.cos(window)
     patches: list[Patch] = []
-    for k, az in enumerate(peak_phi):
+    for k, az in enumerate(peak_phi + camera_heading(R_world_cam)):
         idx = np.flatnonzero(near & (nearest == k))
         if len(idx) < min_pts:
             continue
@@ -129,7 +140,13 @@ def _offset_clusters(
     u = np.array([-n_bar[1], n_bar[0], 0.0])
     out: list[Patch] = []
     for p in peaks:
-        members = np.flatnonzero(np.abs(d - (lo + (p + 0.5) * step)) < 2 * inlier)
+        centre = lo + (p + 0.5) * step
+        for _ in range(_MEAN_SHIFT_STEPS):  # mean shift, as for the azimuth
+            moved = d[np.abs(d - centre) < 2 * inlier].mean()
+            settled, centre = abs(moved - centre) < 1e-9, moved
+            if settled:
+                break
+        members = np.flatnonzero(np.abs(d - centre) < 2 * inlier)
         for group in _split_by_gaps(P_g[members] @ u, config["split_gap_m"]):
             patch = _fit_patch(
                 P_c[members[group]], P_g[members[group]], R, config, masked, min_pts, depth_step_m, counts

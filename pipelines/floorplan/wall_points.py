@@ -15,6 +15,7 @@ import numpy as np
 
 from pipelines.core.camera import PinholeCamera
 from pipelines.core.depth_normals import organized_normals
+from pipelines.core.se3 import level_rotation
 from pipelines.io.inputs import DetectionsSource
 from pipelines.io.masks import read_mask
 from pipelines.io.scan_format import check_stored_paths
@@ -28,7 +29,7 @@ class FramePoints:
     """One frame's samples on the stride grid (row-major (h, w) arrays flattened where noted)."""
 
     points_cam: np.ndarray  # (h, w, 3) camera-frame points, NaN invalid
-    normals_grav: np.ndarray  # (h, w, 3) normals in the gravity-aligned camera frame (R·n_c)
+    normals_level: np.ndarray  # (h, w, 3) normals in the camera's level frame (core.gravity.level_rotation)
     normal_ok: np.ndarray  # (h, w) bool
     wall: np.ndarray  # (h, w) bool: wall candidates
     depth_step_m: float  # quantization step of the stored depth (1 / depth_scale)
@@ -88,7 +89,7 @@ def frame_points(
     rays = grid_rays(camera, s)
     P = rays * d[..., None]
     n, ok = organized_normals(P, smooth=config["normal_smooth"])
-    n_g = n @ R_world_cam.T.astype(np.float32)
+    n_g = n @ level_rotation(R_world_cam).T.astype(np.float32)
     wall = ok & (np.abs(n_g[..., 2]) < np.sin(np.radians(config["horizontal_tol_deg"])))
     if wall_mask is not None:
         wall &= wall_mask[::s, ::s]

@@ -164,7 +164,7 @@ def test_collinear_wall_samples_are_rejected_and_counted(direction: str, z: floa
     grid = np.full((10, n, 3), np.nan, np.float32)
     grid[5] = np.column_stack([line[0], line[1], np.full(n, z)])
     normals = np.zeros((10, n, 3), np.float32)
-    normals[..., 1] = -1.0  # gravity-aligned camera frame of R_LOOK_Y: the wall faces the camera
+    normals[..., 0] = -1.0  # level frame (x along the camera's heading): the wall faces the camera
     wall = np.zeros((10, n), bool)
     wall[5] = True
     fp = FramePoints(grid, normals, wall.copy(), wall, 1e-3)
