@@ -133,8 +133,17 @@ CONFIG: dict[str, Param] = {
     ),
     "opening_min_width_m": Param(0.4, "narrowest opening (m)", bounds=NON_NEGATIVE),
     "opening_min_height_m": Param(0.4, "lowest opening (m)", bounds=NON_NEGATIVE),
-    "door_floor_tol_m": Param(
-        0.3, "an opening starting this close to the floor is a door (extended to it)", bounds=NON_NEGATIVE
+    "door_floor_k": Param(
+        3.0,
+        "an opening whose bottom lies within this many σ of the floor (σ: the floor height's spread and the"
+        " grid cell) and that shows free space at floor level is a door (extended to it), else a window",
+        bounds=POSITIVE,
+    ),
+    "door_free_height_m": Param(
+        0.5,
+        "depth seen through an opening beyond its wall at most this high above the floor is free space at"
+        " floor level (the next room's floor or things on it; m)",
+        bounds=POSITIVE,
     ),
     "level_band_m": Param(
         0.1,
@@ -159,7 +168,20 @@ CONFIG: dict[str, Param] = {
     ),
     "min_wall_length_m": Param(0.25, "shorter wall pieces are dropped (m)", bounds=NON_NEGATIVE),
     "min_room_area_m2": Param(
-        1.5, "smaller polygons of the wall graph are not rooms (m²)", bounds=NON_NEGATIVE
+        0.5,
+        "smaller polygons of the wall graph are not rooms (closets and pantries are; m²)",
+        bounds=NON_NEGATIVE,
+    ),
+    "min_room_width_m": Param(
+        0.5,
+        "a room holds a disc this wide: slivers between walls or inside a wall's thickness do not (m)",
+        bounds=NON_NEGATIVE,
+    ),
+    "min_room_wall_share": Param(
+        0.5,
+        "share of a room's perimeter on wall pieces, the rest on graph-only connectors (evidence that"
+        " observed walls bound it)",
+        bounds=SHARE,
     ),
     "room_bridge_m": Param(
         3.0,

@@ -53,6 +53,7 @@ class FloorplanBuilder:
         self.observations = 0
         self.dropped = 0
         self.patch_counts: Counter[str] = Counter()  # rejected patches by reason (degenerate_patches)
+        self.floor_std = float("nan")  # the floor height's std, set by finish()
 
     def tick(self, step: str, t0: float) -> float:
         return tick(self.timings, step, t0)
@@ -125,6 +126,18 @@ class FloorplanBuilder:
             out.append(float((strong[0 if k == 0 else -1] + 0.5) * _Z_BIN_M - _Z_LIMIT_M))
         return out[0], max(out[1], z_hi, out[0] + 1.0)
 
+    def floor_sigma(self, floor: float) -> float:
+        """Std of the floor-facing sample heights within `level_band_m` of the floor (depth noise, pose tilt
+        and a floor that is not flat); `level_band_m` itself without enough samples."""
+        band = self.config["level_band_m"]
+        h = self.levels[0]
+        z = (np.arange(len(h)) + 0.5) * _Z_BIN_M - _Z_LIMIT_M
+        near = np.abs(z - floor) <= band
+        if h[near].sum() < _MIN_LEVEL_SAMPLES:
+            return band
+        w = h[near] / h[near].sum()
+        return float(np.sqrt(w @ (z[near] - w @ z[near]) ** 2 + _Z_BIN_M**2 / 12))
+
     def _z_bounds(self, face: WallFace) -> tuple[float, float]:
         if self.levels[0].sum() >= _MIN_LEVEL_SAMPLES and self.levels[1].sum() >= _MIN_LEVEL_SAMPLES:
             floor, ceiling = self.floor_ceiling()
@@ -137,8 +150,9 @@ class FloorplanBuilder:
         faces = [f for f in self.map.faces.values() if f.frames >= self.config["min_observations"]]
         floor, ceiling = self.floor_ceiling()
         thickness = face_thickness(faces, self.config)
-        openings = {f.id: extract_openings(f.votes, self.config) for f in faces if f.votes is not None}
-        plan = build_floorplan(faces, thickness, openings, floor, ceiling, self.config)
+        openings = {f.id: extract_openings(f.votes, floor, self.config) for f in faces if f.votes is not None}
+        self.floor_std = self.floor_sigma(floor)
+        plan = build_floorplan(faces, thickness, openings, floor, self.floor_std, ceiling, self.config)
         self.tick("refine", t)
         return plan
 
@@ -193,6 +207,7 @@ def run(
             "walls": len(plan.walls), "doors": sum(o.kind == "door" for o in plan.openings),
             "windows": sum(o.kind == "window" for o in plan.openings), "rooms": len(plan.rooms),
             "wall_mask": builder.masks is not None, "floor_z": round(plan.floor, 3),
+            "floor_sigma_m": round(builder.floor_std, 4),
             "ceiling_z": round(plan.ceiling, 3), "fps": loop.fps(builder.frames),
             "association_comparisons": builder.map.comparisons,
         })  # fmt: skip

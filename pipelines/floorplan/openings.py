@@ -8,7 +8,8 @@ dropout next to valid depth at or in front of the plane is the sensor failing on
 an occluder, not a hole; invalid depth in the image's never-valid border is outside the sensor's field of
 view); a depth in front (an occluder) does not vote. At the end, cells with enough votes and a large hole
 share are cleaned (morphological open and close), the rectangle fitted into each connected component is
-an opening on the wall, and each is a door when it reaches the floor, else a window.
+an opening on the wall, and each is a door when its bottom reaches the floor within the floor's
+uncertainty and free space was seen through it at floor level, else a window (`classify`).
 """
 
 from __future__ import annotations
@@ -31,15 +32,22 @@ class OpeningBox:
     z1: float
     votes: int
     open_top: bool = False  # nothing but unobserved cells above it, up to the top of the grid
+    z_low: float = float("nan")  # its bottom moved down through undecided cells to observed wall
+    open_bottom: bool = False  # nothing but unobserved cells below it, down to the bottom of the grid
+    floor_votes: int = 0  # hole votes through it whose depth reached floor level beyond the wall
+
+
+SURFACE, HOLE, FLOOR_SEEN = range(3)  # the vote grid's channels
 
 
 class VoteGrid:
-    """Surface and hole vote counts on a face's (s, z) cells, growing with the face."""
+    """Vote counts on a face's (s, z) cells, growing with the face: surface, hole, and the hole votes whose
+    depth reached floor level beyond the wall (free space through a doorway)."""
 
     def __init__(self, cell: float):
         self.cell = cell
         self.origin = np.zeros(2, dtype=int)
-        self.counts = np.zeros((2, 0, 0), dtype=np.int32)  # [surface, hole]
+        self.counts = np.zeros((3, 0, 0), dtype=np.int32)
 
     def _cover(self, lo: np.ndarray, hi: np.ndarray) -> None:
         """Grow the grid (in place) so that cells lo … hi − 1 exist."""
@@ -48,18 +56,25 @@ class VoteGrid:
             if np.all(lo >= self.origin) and np.all(hi <= hi_old):
                 return
             lo, hi = np.minimum(lo, self.origin), np.maximum(hi, hi_old)
-        grown = np.zeros((2, *(hi - lo)), dtype=np.int32)
+        grown = np.zeros((len(self.counts), *(hi - lo)), dtype=np.int32)
         o = self.origin - lo
         grown[:, o[0] : o[0] + self.counts.shape[1], o[1] : o[1] + self.counts.shape[2]] = self.counts
         self.counts, self.origin = grown, lo
 
-    def add(self, s: np.ndarray, z: np.ndarray, hole: np.ndarray) -> None:
+    def add(
+        self, s: np.ndarray, z: np.ndarray, hole: np.ndarray, floor_seen: np.ndarray | None = None
+    ) -> None:
+        """Count votes at (s, z): hole or surface, and `floor_seen` (a subset of the holes) once more."""
         if not len(s):
             return
         ij = np.floor(np.stack([s, z]) / self.cell).astype(int)
         self._cover(ij.min(axis=1), ij.max(axis=1) + 1)
         ij -= self.origin[:, None]
-        flat = np.ravel_multi_index((hole.astype(int), ij[0], ij[1]), self.counts.shape)
+        channel = hole.astype(int)
+        if floor_seen is not None:
+            channel = np.concatenate([channel, np.full(int(floor_seen.sum()), FLOOR_SEEN)])
+            ij = np.concatenate([ij, ij[:, floor_seen]], axis=1)
+        flat = np.ravel_multi_index((channel, ij[0], ij[1]), self.counts.shape)
         self.counts += (
             np.bincount(flat, minlength=self.counts.size).reshape(self.counts.shape).astype(np.int32)
         )
@@ -114,7 +129,9 @@ def cast_votes(
     config: dict,
 ) -> None:
     """Vote with one frame's sample rays (N, 3 world directions of z = 1 camera rays) and their lengths
-    (N,), raw depths (N,) and nearest depths around each sample (N,, from nearest_around)."""
+    (N,), raw depths (N,) and nearest depths around each sample (N,, from nearest_around). A ray through
+    the plane whose depth ends beyond it at most `door_free_height_m` above the floor (z_bounds[0]) also
+    votes floor seen: the floor of the next room, or things on it, seen through a doorway."""
     n, d = face.normal, face.mean[2]
     denom = rays_w @ n
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -148,7 +165,8 @@ def cast_votes(
         & (near[idx] > tt + margin)
     )
     vote = surface | behind | glass
-    face.votes.add(s[vote], x[vote, 2], (behind | glass)[vote])
+    floor_seen = behind & (z_seen < z_bounds[0] + config["door_free_height_m"])
+    face.votes.add(s[vote], x[vote, 2], (behind | glass)[vote], floor_seen[vote])
 
 
 _STOP_SURFACE_SHARE = 0.25  # an opening grows over a line of cells unless this share of it is wall surface
@@ -160,6 +178,13 @@ def _grow_up(surface: np.ndarray, z_top: int, rows: slice) -> int:
     share = surface[rows, z_top:].mean(axis=0)
     stop = np.flatnonzero(share >= _STOP_SURFACE_SHARE)
     return z_top + int(stop[0]) if len(stop) else surface.shape[1]
+
+
+def _grow_down(surface: np.ndarray, z_bottom: int, rows: slice) -> int:
+    """_grow_up downwards: the column just above the first column of wall surface below z_bottom, 0 when
+    there is none (the lower part of a narrow door is often unseen at grazing angles or behind furniture)."""
+    width = surface.shape[1]
+    return width - _grow_up(surface[:, ::-1], width - z_bottom, rows)
 
 
 def largest_rectangle(mask: np.ndarray) -> tuple[int, int, int, int]:
@@ -204,20 +229,23 @@ def _fit_rectangle(comp: np.ndarray, surface: np.ndarray) -> tuple[int, int, int
         i0, i1, j0, j1 = i0 + step[0], i1 + step[1], j0 + step[2], j1 + step[3]
 
 
-def extract_openings(grid: VoteGrid, config: dict) -> list[OpeningBox]:
+def extract_openings(grid: VoteGrid, floor: float, config: dict) -> list[OpeningBox]:
     """Rectangles of the cleaned hole cells of a face's grid. Each connected component becomes the
     rectangle fitted into it (_fit_rectangle), not its bounding box: a hole in a wall is a rectangle, but a
     component is often an opening plus the floor or ceiling seen through it at wide angles, or an irregular
     dropout region whose bounding box spans the wall. The camera often never sees the top of an opening (a
     window's head above a low camera's field of view), so an opening then extends upwards through
-    undecided cells until the first row of observed wall surface (or to the ceiling, `open_top`)."""
+    undecided cells until the first row of observed wall surface (or to the ceiling, `open_top`), and
+    downwards likewise (`z_low`, `open_bottom`). Surface in the cells within `level_band_m` of the `floor`
+    is no wall: it is the floor at the wall's foot, voted before the floor height was known."""
     if grid.counts.size == 0:
         return []
-    surf, hole = grid.counts
+    surf, hole, floor_seen = grid.counts
     total = surf + hole
     decided = total >= config["opening_min_votes"]
     holes = decided & (hole >= config["opening_hole_ratio"] * total)
     surface = decided & ~holes
+    surface[:, : max(int(np.ceil((floor + config["level_band_m"]) / grid.cell)) - grid.origin[1], 0)] = False
     mask = holes.astype(np.uint8)
     k = np.ones((3, 3), np.uint8)
     mask = cv2.morphologyEx(cv2.morphologyEx(mask, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
@@ -230,19 +258,34 @@ def extract_openings(grid: VoteGrid, config: dict) -> list[OpeningBox]:
         box = np.s_[s_b : s_b + s_nb, z_b : z_b + z_nb]
         i0, i1, j0, j1 = _fit_rectangle(labels[box] == i, surface[box])
         s_i, s_n, z_i, z_n = s_b + i0, i1 - i0, z_b + j0, j1 - j0
-        top = _grow_up(surface, z_i + z_n, slice(s_i, s_i + s_n))
+        rows = slice(s_i, s_i + s_n)
+        top, low = _grow_up(surface, z_i + z_n, rows), _grow_down(surface, z_i, rows)
         s0, z0 = (grid.origin + np.array([s_i, z_i])) * c
         s1, z1 = s0 + s_n * c, (grid.origin[1] + top) * c
         if s1 - s0 >= config["opening_min_width_m"] and z1 - z0 >= config["opening_min_height_m"]:
-            votes = int(hole[s_i : s_i + s_n, z_i : z_i + z_n].sum())
-            out.append(OpeningBox(float(s0), float(s1), float(z0), float(z1), votes, top == surf.shape[1]))
+            votes = int(hole[rows, z_i : z_i + z_n].sum())
+            out.append(
+                OpeningBox(
+                    float(s0), float(s1), float(z0), float(z1), votes, top == surf.shape[1],
+                    z_low=float((grid.origin[1] + low) * c), open_bottom=low == 0,
+                    floor_votes=int(floor_seen[rows, low:top].sum()),
+                )
+            )  # fmt: skip
     return out
 
 
-def classify(box: OpeningBox, floor: float, ceiling: float, config: dict) -> tuple[str, float, float]:
-    """Kind (door when it reaches the floor, else window) and the z range, a door extended to the floor and
+def classify(
+    box: OpeningBox, floor: float, floor_sigma: float, ceiling: float, config: dict
+) -> tuple[str, float, float]:
+    """Kind and z range. A door when its bottom, moved down through cells no ray decided (`z_low`), lies
+    within `door_floor_k` σ of the floor, σ² = floor_sigma² + cell²/12 (the floor height's spread and the
+    grid's quantization), or no observed wall lies below it at all (`open_bottom`), and at least
+    `opening_min_votes` rays through it saw free space at floor level beyond the wall (`floor_votes`); else
+    a window, whose observed wall below stops it clearly above the floor. A door is extended to the floor,
     an opening with nothing observed above it to the ceiling."""
     z1 = ceiling if box.open_top else min(box.z1, ceiling)
-    if box.z0 - floor < config["door_floor_tol_m"]:
+    sigma = np.hypot(floor_sigma, config["opening_cell_m"] / np.sqrt(12.0))
+    reaches_floor = box.open_bottom or box.z_low - floor <= config["door_floor_k"] * sigma
+    if reaches_floor and box.floor_votes >= config["opening_min_votes"]:
         return "door", floor, z1
     return "window", box.z0, z1

@@ -9,11 +9,14 @@
    spaces, as the wall graph of the rooms needs; pieces shorter than `min_wall_length_m` are not
    reported as walls (those between two junctions still close the rooms).
 6. Heights run from the floor to the ceiling; openings are attached to the piece they lie on, merged
-   across the faces that saw them, and doors extended to the floor.
-7. Rooms are the polygons of the wall graph (shapely polygonize) larger than `min_room_area_m2`. The
-   graph, not the reported walls, also closes free wall ends that observed walls bound: along the
-   wall's own line to a collinear wall (a stretch between two seen pieces, up to `room_bridge_m`), or
-   to another wall's end within `snap_m` (two faces' centrelines that stop short of each other).
+   across the faces that saw them, told doors from windows (openings.classify) and doors extended to
+   the floor.
+7. Rooms are the polygons of the wall graph (shapely polygonize) that are rooms (`is_room`): at least
+   `min_room_area_m2`, a disc `min_room_width_m` wide fits inside, and at least `min_room_wall_share` of
+   the boundary lies on wall pieces rather than on graph-only connectors. The graph, not the reported
+   walls, also closes free wall ends that observed walls bound: along the wall's own line to a
+   collinear wall (a stretch between two seen pieces, up to `room_bridge_m`), or to another wall's end
+   within `snap_m` (two faces' centrelines that stop short of each other).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry.base import BaseGeometry
 from shapely.ops import polygonize, unary_union
 
 from pipelines.floorplan.fusion import WallFace
@@ -31,7 +35,6 @@ from pipelines.floorplan.thickness import Thickness, weighted_thickness
 
 _MIN_CORNER_SIN = np.sin(np.radians(20.0))  # walls meeting at a smaller angle do not form corners
 _NODE_TOL_M = 0.02
-_MIN_ROOM_MEAN_WIDTH_M = 0.2  # area / perimeter of a room polygon (rejects slivers between walls)
 
 
 @dataclass
@@ -271,10 +274,11 @@ def build_floorplan(
     thickness: dict[int, Thickness],
     openings: dict[int, list[OpeningBox]],
     floor: float,
+    floor_sigma: float,
     ceiling: float,
     config: dict,
 ) -> FloorPlan:
-    """Steps 2–7 of the module docstring over the kept faces."""
+    """Steps 2–7 of the module docstring over the kept faces; `floor_sigma` is the floor height's std."""
     lines = merge_lines([_face_line(f, thickness[f.id]) for f in faces], config)
     snap_endpoints(lines, config)
     close_gaps(lines, config)
@@ -303,7 +307,7 @@ def build_floorplan(
                 a = np.sort(ends @ ln.u)
                 a0, a1 = max(a[0], t0), min(a[1], t1)
                 if a1 - a0 >= config["opening_min_width_m"]:
-                    kind, z0, z1 = classify(box, floor, ceiling, config)
+                    kind, z0, z1 = classify(box, floor, floor_sigma, ceiling, config)
                     items.append((kind, a0, a1, z0, z1, box.votes))
         for kind, a0, a1, z0, z1, votes in _merge_intervals(items):
             wall.openings.append(PlanOpening(0, 0, kind, ln.point(a0), ln.point(a1), z0, z1, votes))
@@ -382,17 +386,31 @@ def room_connectors(walls: list[PlanWall], config: dict) -> list[LineString]:
     return out
 
 
+def is_room(poly: Polygon, walls: BaseGeometry, config: dict) -> bool:
+    """Whether a polygon of the wall graph is a room: large enough (`min_room_area_m2`), wide enough that a
+    disc `min_room_width_m` across fits inside (slivers between nearly collinear walls, between a wall's two
+    faces or inside its thickness have a large area but no width; a 0.8 m closet has both), and bounded by
+    walls: at least `min_room_wall_share` of its perimeter lies on wall pieces (`walls`, their union), the
+    rest on graph-only connectors."""
+    if poly.area < config["min_room_area_m2"]:
+        return False
+    if poly.buffer(-config["min_room_width_m"] / 2).is_empty:
+        return False
+    on_walls = poly.exterior.intersection(walls.buffer(_NODE_TOL_M)).length
+    return on_walls >= config["min_room_wall_share"] * poly.exterior.length
+
+
 def room_polygons(walls: list[PlanWall], config: dict) -> list[PlanRoom]:
-    """Bounded faces of the wall graph, closed by `room_connectors`, that are large and wide enough to be
-    rooms."""
+    """Bounded faces of the wall graph, closed by `room_connectors`, that are rooms (`is_room`)."""
     if not walls:
         return []
     unify_vertices(walls)
-    graph = unary_union([LineString([w.start, w.end]) for w in walls] + room_connectors(walls, config))
+    pieces = unary_union([LineString([w.start, w.end]) for w in walls])
+    graph = unary_union([pieces, *room_connectors(walls, config)])
     rooms = []
     for poly in polygonize(graph):
         poly = Polygon(poly.exterior).simplify(0.01)
-        if poly.area < config["min_room_area_m2"] or poly.area / poly.length < _MIN_ROOM_MEAN_WIDTH_M:
+        if not is_room(poly, pieces, config):
             continue
         if not poly.exterior.is_ccw:
             poly = Polygon(list(poly.exterior.coords)[::-1])

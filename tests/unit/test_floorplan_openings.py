@@ -1,5 +1,6 @@
-"""Openings from see-through votes: doors reach the floor, windows do not; each is the rectangle fitted
-into its hole cells, and invalid depth outside the depth sensor's field of view is no evidence."""
+"""Openings from see-through votes: doors reach the floor within its uncertainty and show free space at
+floor level beyond the wall, windows do not; each is the rectangle fitted into its hole cells, and invalid
+depth outside the depth sensor's field of view is no evidence."""
 
 from __future__ import annotations
 
@@ -20,31 +21,71 @@ from pipelines.floorplan.openings import (
 from pipelines.floorplan.wall_points import grid_rays
 from tests.unit.test_floorplan_patches import CAMERA, R_LOOK_Y, defaults
 
+FLOOR_SIGMA = 0.01  # the floor height's std of a synthetic scan (measured 0.006–0.012 m)
+LEVEL_BAND = 0.12  # cast_votes casts no surface vote this close to the floor (floor + 0.02 + level_band_m)
 
-def grid_with_hole(s: tuple[float, float], z: tuple[float, float], *more: tuple) -> VoteGrid:
+
+def grid_with_hole(
+    s: tuple[float, float],
+    z: tuple[float, float],
+    *more: tuple,
+    floor_seen: bool = True,
+    unseen: tuple[tuple[float, float], tuple[float, float]] | None = None,
+) -> VoteGrid:
     """A 4 m × 2.5 m wall face voted on every 2 cm, see-through inside the rectangle s × z (and inside each
-    further (s, z) rectangle of `more`)."""
+    further (s, z) rectangle of `more`), the floor beyond seen through the holes when `floor_seen`; wall
+    surface casts no vote below LEVEL_BAND (as in cast_votes), and nothing votes inside `unseen`."""
     ss, zz = np.meshgrid(np.arange(0.01, 4.0, 0.02), np.arange(0.01, 2.5, 0.02))
     ss, zz = ss.ravel(), zz.ravel()
     hole = np.zeros(ss.shape, bool)
     for (s0, s1), (z0, z1) in ((s, z), *more):
         hole |= (ss > s0) & (ss < s1) & (zz > z0) & (zz < z1)
+    vote = hole | (zz > LEVEL_BAND)
+    if unseen is not None:
+        (s0, s1), (z0, z1) = unseen
+        vote &= ~((ss > s0) & (ss < s1) & (zz > z0) & (zz < z1))
     g = VoteGrid(0.05)
     for _ in range(3):
-        g.add(ss, zz, hole)
+        g.add(ss[vote], zz[vote], hole[vote], (hole & floor_seen)[vote])
     return g
 
 
 def test_a_hole_reaching_the_floor_is_a_door_and_one_above_it_a_window() -> None:
     cfg = defaults()
-    door = extract_openings(grid_with_hole((1.0, 1.9), (0.12, 2.05)), cfg)
-    window = extract_openings(grid_with_hole((2.0, 3.2), (0.9, 2.1)), cfg)
+    door = extract_openings(grid_with_hole((1.0, 1.9), (0.12, 2.05)), 0.0, cfg)
+    window = extract_openings(grid_with_hole((2.0, 3.2), (0.9, 2.1)), 0.0, cfg)
     assert len(door) == 1 and len(window) == 1
-    kind, z0, z1 = classify(door[0], 0.0, 2.5, cfg)
+    kind, z0, z1 = classify(door[0], 0.0, FLOOR_SIGMA, 2.5, cfg)
     assert kind == "door" and z0 == 0.0 and abs(z1 - 2.05) < 0.06
     assert abs(door[0].s0 - 1.0) < 0.06 and abs(door[0].s1 - 1.9) < 0.06
-    kind, z0, _ = classify(window[0], 0.0, 2.5, cfg)
+    # the floor of the next room is seen through the window too, but wall observed below stops it at 0.9 m
+    kind, z0, _ = classify(window[0], 0.0, FLOOR_SIGMA, 2.5, cfg)
     assert kind == "window" and abs(z0 - 0.9) < 0.06
+
+
+def test_a_door_whose_lower_part_was_unseen_is_a_door_when_the_floor_is_seen_beyond_it() -> None:
+    # a closet door seen at grazing angles or over furniture: its lower 30 cm got no votes at all
+    cfg = defaults()
+    (box,) = extract_openings(
+        grid_with_hole((1.0, 1.65), (0.3, 2.0), unseen=((0.9, 1.75), (0.0, 0.3))), 0.0, cfg
+    )
+    assert abs(box.z0 - 0.3) < 0.06 and box.open_bottom
+    assert classify(box, 0.0, FLOOR_SIGMA, 2.5, cfg)[:2] == ("door", 0.0)
+
+
+def test_a_hole_to_the_floor_with_no_free_space_seen_beyond_is_not_a_door() -> None:
+    # full-height glass to the outside: see-through (invalid depth) but no floor seen through it
+    cfg = defaults()
+    (box,) = extract_openings(grid_with_hole((1.0, 1.9), (0.02, 2.05), floor_seen=False), 0.0, cfg)
+    assert box.floor_votes == 0 and classify(box, 0.0, FLOOR_SIGMA, 2.5, cfg)[0] == "window"
+
+
+def test_the_floor_tolerance_is_k_sigma_of_the_floor_height() -> None:
+    # observed wall up to 0.25 m below the hole: a window under a well-known floor, within 3 σ of a vague one
+    cfg = defaults()
+    (box,) = extract_openings(grid_with_hole((1.0, 1.9), (0.25, 2.05)), 0.0, cfg)
+    assert classify(box, 0.0, FLOOR_SIGMA, 2.5, cfg)[0] == "window"
+    assert classify(box, 0.0, 0.1, 2.5, cfg)[0] == "door"
 
 
 def test_scattered_dropouts_are_not_openings() -> None:
@@ -52,7 +93,7 @@ def test_scattered_dropouts_are_not_openings() -> None:
     ss, zz = rng.uniform(0, 4, 40000), rng.uniform(0, 2.5, 40000)
     g = VoteGrid(0.05)
     g.add(ss, zz, rng.random(40000) < 0.05)
-    assert extract_openings(g, defaults()) == []
+    assert extract_openings(g, 0.0, defaults()) == []
 
 
 def test_the_vote_grid_grows_in_every_direction() -> None:
@@ -67,11 +108,11 @@ def test_an_opening_grows_through_unobserved_cells_up_to_observed_wall() -> None
     cfg = defaults()
     g = grid_with_hole((2.0, 3.2), (0.9, 2.1))
     g.counts[:, :, round(1.5 / 0.05) - g.origin[1] : round(2.1 / 0.05) - g.origin[1]] = 0  # top never seen
-    (box,) = extract_openings(g, cfg)
+    (box,) = extract_openings(g, 0.0, cfg)
     assert abs(box.z1 - 2.1) < 0.06 and not box.open_top
     g.counts[:, :, round(1.5 / 0.05) - g.origin[1] :] = 0  # nothing seen above 1.5 m
-    (box,) = extract_openings(g, cfg)
-    assert box.open_top and classify(box, 0.0, 2.5, cfg)[2] == 2.5
+    (box,) = extract_openings(g, 0.0, cfg)
+    assert box.open_top and classify(box, 0.0, FLOOR_SIGMA, 2.5, cfg)[2] == 2.5
 
 
 def test_the_largest_rectangle_is_the_largest_all_true_block() -> None:
@@ -94,8 +135,8 @@ def test_the_largest_rectangle_is_the_largest_all_true_block() -> None:
 def test_a_door_with_the_floor_seen_beside_it_is_the_door_not_the_bounding_box() -> None:
     # at wide angles the floor of the next room is seen through the doorway below the wall beside it
     cfg = defaults()
-    (door,) = extract_openings(grid_with_hole((1.0, 1.9), (0.12, 2.05), ((0.2, 2.6), (0.12, 0.5))), cfg)
-    assert classify(door, 0.0, 2.5, cfg)[0] == "door"
+    (door,) = extract_openings(grid_with_hole((1.0, 1.9), (0.12, 2.05), ((0.2, 2.6), (0.12, 0.5))), 0.0, cfg)
+    assert classify(door, 0.0, FLOOR_SIGMA, 2.5, cfg)[0] == "door"
     assert abs(door.s0 - 1.0) < 0.06 and abs(door.s1 - 1.9) < 0.06 and abs(door.z1 - 2.05) < 0.06
 
 
@@ -103,7 +144,7 @@ def test_a_dropout_ring_around_a_wall_is_not_an_opening_spanning_it() -> None:
     # what a sensor's dropouts leave on a wall: a dark toe kick along the floor, the top of the view and one
     # end; connected, their bounding box is the whole wall, but no rectangle in them is an opening
     g = grid_with_hole((0.0, 4.0), (0.0, 0.2), ((0.0, 4.0), (2.25, 2.5)), ((0.0, 0.3), (0.0, 2.5)))
-    assert extract_openings(g, defaults()) == []
+    assert extract_openings(g, 0.0, defaults()) == []
 
 
 def test_an_opening_extends_over_cells_no_ray_decided() -> None:
@@ -114,7 +155,7 @@ def test_an_opening_extends_over_cells_no_ray_decided() -> None:
     g.counts[
         :, round(2.5 / 0.05) - lo : round(3.2 / 0.05) - lo, round(0.9 / 0.05) - hi : round(1.8 / 0.05) - hi
     ] = 0
-    (box,) = extract_openings(g, cfg)
+    (box,) = extract_openings(g, 0.0, cfg)
     assert abs(box.s0 - 2.0) < 0.06 and abs(box.s1 - 3.2) < 0.06 and abs(box.z0 - 0.9) < 0.06
 
 
@@ -139,8 +180,20 @@ def test_invalid_depth_votes_hole_inside_the_view_and_nothing_in_its_dead_border
     depth[100:160, 120:200] = 0.0  # glass
     cast_votes(face, rays @ R_LOOK_Y.T, np.linalg.norm(rays, axis=1), centre, depth.ravel(),
                nearest_around(depth).ravel(), (0.0, 2.6), cfg)  # fmt: skip
-    surface, hole = face.votes.counts
+    surface, hole, _ = face.votes.counts
     z_hole = (face.votes.origin[1] + np.flatnonzero(hole.sum(axis=0))) * 0.05
     z_top = centre[2] + 3.0 * (CAMERA.cy - 20) / CAMERA.fy  # the lowest dead row meets the wall here
     assert hole.sum() > 0 and z_hole.max() < z_top - 0.2
     assert not (surface + hole)[:, round(z_top / 0.05) + 1 - face.votes.origin[1] :].any()
+
+
+def test_surface_voted_at_the_foot_of_a_doorway_is_the_floor_not_a_sill() -> None:
+    # before the floor height is known, the floor just in front of the wall votes surface on its lowest cells;
+    # the floor's estimate is its lowest strong 2 cm level, 3 cm low in the synthetic homes
+    cfg = defaults()
+    g = grid_with_hole((1.0, 1.9), (0.12, 2.05))
+    ss, zz = np.meshgrid(np.arange(1.01, 1.9, 0.02), [0.01, 0.03])
+    for _ in range(10):
+        g.add(ss.ravel(), zz.ravel(), np.zeros(ss.size, bool))
+    (door,) = extract_openings(g, -0.03, cfg)
+    assert classify(door, -0.03, FLOOR_SIGMA, 2.5, cfg)[0] == "door"

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from shapely.geometry import LineString, Polygon
+from shapely.ops import unary_union
 
-from pipelines.floorplan.refine import PlanWall, room_connectors, room_polygons
+from pipelines.floorplan.refine import PlanWall, is_room, room_connectors, room_polygons
 from pipelines.floorplan.thickness import Thickness
 from tests.unit.test_floorplan_patches import defaults
 
@@ -53,3 +55,34 @@ def test_a_connector_that_would_cross_a_wall_is_not_made() -> None:
     # A wall across the gap's line (x = 3, from y = 3 to 5) blocks the bridge between the two top pieces.
     w = [*box_without_top_middle((2.0, 4.2)), *walls(((3, 3), (3, 5)))]
     assert all(c.length < 1.0 for c in room_connectors(w, defaults()))
+
+
+def test_a_closet_enclosed_by_walls_is_a_room() -> None:
+    # a 4 × 3 m room with a 0.8 × 0.8 m closet in its corner (the closet's door is an opening on its wall)
+    w = walls(
+        ((0, 0), (4, 0)), ((4, 0), (4, 2.2)), ((4, 2.2), (4, 3)), ((4, 3), (3.2, 3)), ((3.2, 3), (0, 3)),
+        ((0, 3), (0, 0)), ((3.2, 3), (3.2, 2.2)), ((3.2, 2.2), (4, 2.2)),
+    )  # fmt: skip
+    areas = sorted(r.area for r in room_polygons(w, defaults()))
+    assert np.allclose(areas, [0.64, 12 - 0.64])
+
+
+def test_slivers_of_the_wall_graph_are_not_rooms() -> None:
+    config = defaults()
+    # a thin triangle between two nearly collinear walls (6 m long, 0.4 m apart at the wide end: 1.2 m²)
+    assert room_polygons(walls(((0, 0), (6, 0)), ((6, 0), (6, 0.4)), ((6, 0.4), (0, 0))), config) == []
+    # the gap between a wall's two faces: a 4 m × 0.12 m strip
+    strip = walls(((0, 0), (4, 0)), ((4, 0), (4, 0.12)), ((4, 0.12), (0, 0.12)), ((0, 0.12), (0, 0)))
+    assert room_polygons(strip, config) == []
+    # a square of 0.45 m² (a pillar's or a duct's outline): below min_room_area_m2
+    tiny = walls(
+        ((0, 0), (0.67, 0)), ((0.67, 0), (0.67, 0.67)), ((0.67, 0.67), (0, 0.67)), ((0, 0.67), (0, 0))
+    )
+    assert room_polygons(tiny, config) == []
+
+
+def test_a_room_needs_walls_around_most_of_it() -> None:
+    square = Polygon([(0, 0), (1, 0), (1, 1), (0, 1)])
+    config = defaults()
+    assert is_room(square, unary_union([LineString([(0, 0), (1, 0), (1, 1), (0, 1), (0, 0)])]), config)
+    assert not is_room(square, LineString([(0, 0), (1, 0), (1, 0.6)]), config)  # 40 % on walls
