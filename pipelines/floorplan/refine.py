@@ -258,7 +258,9 @@ def _piece_thickness(
 
 
 def _merge_intervals(items: list[tuple[str, float, float, float, float, int]]) -> list:
-    """Union of same-kind openings whose intervals along the wall overlap."""
+    """Union of same-kind openings whose intervals along the wall overlap; then a window that overlaps a door
+    over more than half its width is that door, seen from the side where furniture against the wall hid its
+    lower part (furniture within `opening_margin_m` of the plane votes wall surface)."""
     out: list[list] = []
     for kind, a0, a1, z0, z1, votes in sorted(items, key=lambda x: (x[0], x[1])):
         if out and out[-1][0] == kind and a0 <= out[-1][2]:
@@ -266,7 +268,12 @@ def _merge_intervals(items: list[tuple[str, float, float, float, float, int]]) -
             o[2], o[3], o[4], o[5] = max(o[2], a1), min(o[3], z0), max(o[4], z1), o[5] + votes
         else:
             out.append([kind, a0, a1, z0, z1, votes])
-    return out
+    doors = [o for o in out if o[0] == "door"]
+    return [
+        o
+        for o in out
+        if o[0] == "door" or all(min(o[2], d[2]) - max(o[1], d[1]) <= (o[2] - o[1]) / 2 for d in doors)
+    ]
 
 
 def build_floorplan(
