@@ -37,7 +37,7 @@ class OpeningBox:
     floor_votes: int = 0  # hole votes through it whose depth reached floor level beyond the wall
 
 
-SURFACE, HOLE, FLOOR_SEEN = range(3)  # the vote grid's channels
+FLOOR_SEEN = 2  # the vote grid's third channel, after surface (0) and hole (1)
 
 
 class VoteGrid:

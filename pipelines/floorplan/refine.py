@@ -257,7 +257,7 @@ def _piece_thickness(
     return Thickness(*weighted_thickness(list(near.values()), np.ones(len(near))), True)
 
 
-def _merge_intervals(items: list[tuple[str, float, float, float, float, int]]) -> list:
+def merge_openings(items: list[tuple[str, float, float, float, float, int]]) -> list:
     """Union of same-kind openings whose intervals along the wall overlap; then a window that overlaps a door
     over more than half its width is that door, seen from the side where furniture against the wall hid its
     lower part (furniture within `opening_margin_m` of the plane votes wall surface)."""
@@ -316,7 +316,7 @@ def build_floorplan(
                 if a1 - a0 >= config["opening_min_width_m"]:
                     kind, z0, z1 = classify(box, floor, floor_sigma, ceiling, config)
                     items.append((kind, a0, a1, z0, z1, box.votes))
-        for kind, a0, a1, z0, z1, votes in _merge_intervals(items):
+        for kind, a0, a1, z0, z1, votes in merge_openings(items):
             wall.openings.append(PlanOpening(0, 0, kind, ln.point(a0), ln.point(a1), z0, z1, votes))
         walls.append(wall)
     rooms = room_polygons(walls, config)  # from every piece: short ones still connect the graph
@@ -393,17 +393,17 @@ def room_connectors(walls: list[PlanWall], config: dict) -> list[LineString]:
     return out
 
 
-def is_room(poly: Polygon, walls: BaseGeometry, config: dict) -> bool:
+def is_room(poly: Polygon, near_walls: BaseGeometry, config: dict) -> bool:
     """Whether a polygon of the wall graph is a room: large enough (`min_room_area_m2`), wide enough that a
     disc `min_room_width_m` across fits inside (slivers between nearly collinear walls, between a wall's two
     faces or inside its thickness have a large area but no width; a 0.8 m closet has both), and bounded by
-    walls: at least `min_room_wall_share` of its perimeter lies on wall pieces (`walls`, their union), the
-    rest on graph-only connectors."""
+    walls: at least `min_room_wall_share` of its perimeter lies on wall pieces (`near_walls`: their union,
+    buffered by the node tolerance), the rest on graph-only connectors."""
     if poly.area < config["min_room_area_m2"]:
         return False
     if poly.buffer(-config["min_room_width_m"] / 2).is_empty:
         return False
-    on_walls = poly.exterior.intersection(walls.buffer(_NODE_TOL_M)).length
+    on_walls = poly.exterior.intersection(near_walls).length
     return on_walls >= config["min_room_wall_share"] * poly.exterior.length
 
 
@@ -414,10 +414,11 @@ def room_polygons(walls: list[PlanWall], config: dict) -> list[PlanRoom]:
     unify_vertices(walls)
     pieces = unary_union([LineString([w.start, w.end]) for w in walls])
     graph = unary_union([pieces, *room_connectors(walls, config)])
+    near_walls = pieces.buffer(_NODE_TOL_M)
     rooms = []
     for poly in polygonize(graph):
         poly = Polygon(poly.exterior).simplify(0.01)
-        if not is_room(poly, pieces, config):
+        if not is_room(poly, near_walls, config):
             continue
         if not poly.exterior.is_ccw:
             poly = Polygon(list(poly.exterior.coords)[::-1])

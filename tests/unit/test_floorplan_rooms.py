@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 from shapely.geometry import LineString, Polygon
-from shapely.ops import unary_union
 
-from pipelines.floorplan.refine import PlanWall, _merge_intervals, is_room, room_connectors, room_polygons
+from pipelines.floorplan.refine import PlanWall, is_room, merge_openings, room_connectors, room_polygons
 from pipelines.floorplan.thickness import Thickness
 from tests.unit.test_floorplan_patches import defaults
 
@@ -84,12 +83,12 @@ def test_slivers_of_the_wall_graph_are_not_rooms() -> None:
 def test_a_room_needs_walls_around_most_of_it() -> None:
     square = Polygon([(0, 0), (1, 0), (1, 1), (0, 1)])
     config = defaults()
-    assert is_room(square, unary_union([LineString([(0, 0), (1, 0), (1, 1), (0, 1), (0, 0)])]), config)
-    assert not is_room(square, LineString([(0, 0), (1, 0), (1, 0.6)]), config)  # 40 % on walls
+    assert is_room(square, LineString([(0, 0), (1, 0), (1, 1), (0, 1), (0, 0)]).buffer(0.02), config)
+    assert not is_room(square, LineString([(0, 0), (1, 0), (1, 0.6)]).buffer(0.02), config)  # 40 % on walls
 
 
 def test_a_window_over_a_door_is_the_door_seen_over_furniture() -> None:
     # one face saw the doorway reach the floor, the other saw a bed's end against the wall below it
-    merged = _merge_intervals([("door", 1.0, 1.9, 0.0, 2.0, 50), ("window", 1.05, 1.85, 0.6, 2.0, 40),
+    merged = merge_openings([("door", 1.0, 1.9, 0.0, 2.0, 50), ("window", 1.05, 1.85, 0.6, 2.0, 40),
                                ("window", 2.5, 3.5, 0.9, 2.1, 30)])  # fmt: skip
     assert [m[0] for m in merged] == ["door", "window"] and merged[1][1] == 2.5
