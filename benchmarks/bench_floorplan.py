@@ -19,12 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import ROOT
+from benchmarks.common import ROOT, SkipBenchmarkError, require_data
 from eval.floorplan import HEADLINE_KEYS
 from pipelines.io.tables import scan as scan_files
 
 PRESETS = ("home3", "home-manhattan", "home-free")
+LARGE_PRESETS = ("home-large", "home-large-free", "home-large-corridor")  # the realistic suite (issue 18)
 SEEDS = (0, 1, 2)
+# the realistic suite's world frames: the layout's own (origin at a footprint corner), and the same scans
+# moved by (25, −18) m and turned 37° (the invariance check: every metric within INVARIANCE_TOL)
+MOVED = ("world_offset_m=[25.0, -18.0]", "world_yaw_deg=37.0")
+INVARIANCE_TOL = 0.02
 FRAMES = int(os.environ.get("SEMMAP_BENCH_FP_FRAMES", 300))
 SPEED_FRAMES = int(os.environ.get("SEMMAP_BENCH_FP_SPEED_FRAMES", 100))
 ABLATIONS = {
@@ -33,10 +38,18 @@ ABLATIONS = {
     "equal-weights": ['weighting="equal"'],
 }
 TARGETS = {"walls.f1_50": 0.90, "doors.f1_50": 0.80, "windows.f1_50": 0.70, "rooms.f1": 0.90}
+LARGE_TARGETS = {"walls.f1_50": 0.90, "doors.f1_50": 0.80, "windows.f1_50": 0.70, "rooms.f1": 0.85}
 
 
 def _synth(
-    out: Path, preset: str, seed: int, poses: str, frames: int, width: int = 160, height: int = 120
+    out: Path,
+    preset: str,
+    seed: int,
+    poses: str,
+    frames: int,
+    width: int = 160,
+    height: int = 120,
+    world: tuple[str, ...] = (),
 ) -> Path:
     from pipelines.io.config import resolve_config
     from pipelines.synth import synth_stage
@@ -54,6 +67,7 @@ def _synth(
                 f"frames={frames}",
                 f"width={width}",
                 f"height={height}",
+                *world,
             ],
         )
         synth_stage.run(synth_stage.Inputs(), out, cfg, force=True)
@@ -186,6 +200,21 @@ def _subset_scan(src: Path, dst: Path, n: int) -> Path:
     return dst
 
 
+def _kitchen(work: Path) -> Path:
+    """The 7-Scenes red kitchen (1000 frames) imported once as a scan folder (images linked)."""
+    from click.testing import CliRunner
+
+    from semmap_cli.main import cli
+
+    dst = work / "kitchen"
+    if not scan_files.FRAMES.path(dst).exists():
+        src = require_data("7scenes_redkitchen_1000")
+        r = CliRunner().invoke(cli, ["import", "7scenes", str(src), str(dst), "--link", "-q"])
+        if r.exit_code != 0:
+            raise RuntimeError(f"importing the kitchen failed: {r.output}")
+    return dst
+
+
 def _mean(rows: list[dict], key: str) -> float:
     vals = [r[key] for r in rows if r.get(key) is not None and np.isfinite(r[key])]
     return float(np.mean(vals)) if vals else float("nan")
@@ -197,46 +226,39 @@ def _flat(report: dict) -> dict:
     return dict(flatten(report))
 
 
-def run() -> dict:
-    work = Path(os.environ.get("SEMMAP_BENCH_FP_DIR") or tempfile.mkdtemp(prefix="bench_floorplan_"))
-    result: dict = {"frames_per_scan": FRAMES, "resolution": "160x120"}
-    # 1. accuracy: 3 presets × 3 seeds, amcl-like, and the dense baseline on the same scans
-    rows, dense = [], []
-    for preset in PRESETS:
+def _accuracy(rows: list[dict], targets: dict) -> tuple[dict, dict]:
+    """Mean headline metrics (and the worst walls F1) of per-scan rows, and which targets they meet."""
+    acc = {k: _mean(rows, k) for k in (*HEADLINE_KEYS, "nees_ratio")}
+    acc["min_walls_f1_50"] = float(min(r["walls.f1_50"] for r in rows))
+    met = {
+        **{k: acc[k] >= v for k, v in targets.items()},
+        "thickness_mae_m": acc["thickness_mae_m"] <= 0.03,
+        "nees_within_0.5_2x": 0.5 <= acc["nees_ratio"] <= 2.0,
+    }
+    return acc, met
+
+
+def _suite(work: Path, presets: tuple[str, ...], world: tuple[str, ...] = (), tag: str = "") -> list[dict]:
+    """Per-scan flat reports (with time and peak RSS) of the stage on presets × SEEDS, amcl-like poses."""
+    rows = []
+    for preset in presets:
         for seed in SEEDS:
-            scan = _synth(work / f"{preset}-{seed}-amcl", preset, seed, "amcl-like", FRAMES)
-            out = work / f"out-{preset}-{seed}-amcl"
+            scan = _synth(work / f"{preset}-{seed}-amcl{tag}", preset, seed, "amcl-like", FRAMES, world=world)
+            out = work / f"out-{preset}-{seed}-amcl{tag}"
             ours = _child("floorplan", str(scan), str(out))
             rep = _flat(_evaluate(out, scan))
-            rows.append({**rep, "time_s": ours["timings_s"]["total"], "peak_rss_mb": ours["peak_rss_mb"]})
-            d = _child("dense", str(scan), str(work / f"dense-{preset}-{seed}.json"))
-            dense.append({"f1_50": _dense_f1(work / f"dense-{preset}-{seed}.json", scan), **d})
-    keys = (*HEADLINE_KEYS, "nees_ratio")
-    result["accuracy"] = {k: _mean(rows, k) for k in keys}
-    result["accuracy"]["min_walls_f1_50"] = float(min(r["walls.f1_50"] for r in rows))
-    result["accuracy_targets_met"] = {
-        **{k: result["accuracy"][k] >= v for k, v in TARGETS.items()},
-        "thickness_mae_m": result["accuracy"]["thickness_mae_m"] <= 0.03,
-        "nees_within_0.5_2x": 0.5 <= result["accuracy"]["nees_ratio"] <= 2.0,
-    }
-    result["per_scan_walls_f1_50"] = {
-        f"{p}-{s}": rows[i * 3 + j]["walls.f1_50"] for i, p in enumerate(PRESETS) for j, s in enumerate(SEEDS)
-    }
-    result["dense_baseline"] = {
-        "walls.f1_50": _mean(dense, "f1_50"),
-        "time_s": _mean(dense, "time_s"),
-        "peak_rss_mb": _mean(dense, "peak_rss_mb"),
-        "fused_points": _mean(dense, "points"),
-        "sigma_fp_walls.f1_50": result["accuracy"]["walls.f1_50"],
-        "sigma_fp_time_s": _mean(rows, "time_s"),
-        "sigma_fp_peak_rss_mb": _mean(rows, "peak_rss_mb"),
-    }
-    # 2. ablations on drifting poses (and amcl-like for reference)
+            rows.append({**rep, "scan": f"{preset}-{seed}", "time_s": ours["timings_s"]["total"],
+                         "peak_rss_mb": ours["peak_rss_mb"], "counts": ours["counts"]})  # fmt: skip
+    return rows
+
+
+def _ablations(work: Path, presets: tuple[str, ...]) -> dict:
+    """Walls F1@0.5 of the stage and its ablations on seed 0 of presets, drifting and amcl-like poses."""
     abl: dict = {}
     for poses in ("drifting", "amcl-like"):
         for name, sets in ABLATIONS.items():
             f1 = []
-            for preset in PRESETS:
+            for preset in presets:
                 scan = _synth(work / f"{preset}-0-{poses}", preset, 0, poses, FRAMES)
                 out = work / f"out-{preset}-0-{poses}-{name}"
                 _child("floorplan", str(scan), str(out), *sets)
@@ -246,7 +268,62 @@ def run() -> dict:
         abl["drifting.sigma-fp.walls_f1_50"]
         > max(abl["drifting.exact-poses.walls_f1_50"], abl["drifting.equal-weights.walls_f1_50"])
     )
-    result["ablations"] = abl
+    return abl
+
+
+def _difference(a: float | None, b: float | None) -> float:
+    """|a − b|; 0 when both are None (nothing to measure in either), inf when only one is."""
+    if a is None or b is None:
+        return 0.0 if a is b else float("inf")
+    return abs(a - b)
+
+
+def _invariance(plain: list[dict], moved: list[dict]) -> dict:
+    """Per headline metric, the largest difference between a scan and the same scan in the moved world;
+    the target: every one within INVARIANCE_TOL (the issue's 0.02, in each metric's own unit)."""
+    keys = (*HEADLINE_KEYS, "nees_ratio")
+    worst = {k: max(_difference(a.get(k), b.get(k)) for a, b in zip(plain, moved, strict=True)) for k in keys}
+    return {
+        "max_abs_difference": worst,
+        "tolerance": INVARIANCE_TOL,
+        "target_met": all(v <= INVARIANCE_TOL for v in worst.values()),
+    }
+
+
+def run() -> dict:
+    work = Path(os.environ.get("SEMMAP_BENCH_FP_DIR") or tempfile.mkdtemp(prefix="bench_floorplan_"))
+    result: dict = {"frames_per_scan": FRAMES, "resolution": "160x120"}
+    # 1. accuracy: 3 presets × 3 seeds, amcl-like, and the dense baseline on the same scans
+    rows = _suite(work, PRESETS)
+    dense = []
+    for preset in PRESETS:
+        for seed in SEEDS:
+            scan = work / f"{preset}-{seed}-amcl"
+            d = _child("dense", str(scan), str(work / f"dense-{preset}-{seed}.json"))
+            dense.append({"f1_50": _dense_f1(work / f"dense-{preset}-{seed}.json", scan), **d})
+    result["accuracy"], result["accuracy_targets_met"] = _accuracy(rows, TARGETS)
+    result["per_scan_walls_f1_50"] = {r["scan"]: r["walls.f1_50"] for r in rows}
+    result["dense_baseline"] = {
+        "walls.f1_50": _mean(dense, "f1_50"),
+        "time_s": _mean(dense, "time_s"),
+        "peak_rss_mb": _mean(dense, "peak_rss_mb"),
+        "fused_points": _mean(dense, "points"),
+        "sigma_fp_walls.f1_50": result["accuracy"]["walls.f1_50"],
+        "sigma_fp_time_s": _mean(rows, "time_s"),
+        "sigma_fp_peak_rss_mb": _mean(rows, "peak_rss_mb"),
+    }
+    # 1b. the realistic suite (issue 18): large homes, origin at a corner and in a moved world
+    large = _suite(work, LARGE_PRESETS)
+    moved = _suite(work, LARGE_PRESETS, MOVED, "-moved")
+    result["realistic"], result["realistic_targets_met"] = _accuracy(large, LARGE_TARGETS)
+    result["realistic_moved"] = _accuracy(moved, LARGE_TARGETS)[0]
+    result["realistic_per_scan"] = {
+        r["scan"]: {
+            k: r[k] for k in ("walls.f1_50", "doors.f1_50", "windows.f1_50", "rooms.f1", "nees_ratio")
+        }
+        for r in large
+    }
+    result["invariance"] = _invariance(large, moved)
     # 3. speed at 640×480: the frame loop against the decode floor, with the per-step breakdown
     scan = _synth(work / "speed-640", "home3", 0, "amcl-like", SPEED_FRAMES, 640, 480)
     decode = _child("decode", str(scan))
@@ -265,6 +342,21 @@ def run() -> dict:
         "refine_s": t["refine"],
         "write_s": t["write"],
     }
+    # 3b. speed on real data: the 7-Scenes kitchen's 1000 frames (640×480) against decoding them alone
+    try:
+        kitchen = _kitchen(work)
+    except SkipBenchmarkError as exc:
+        result["speed_kitchen"] = f"skipped: {exc}"
+    else:
+        decode = _child("decode", str(kitchen))
+        ours = _child("floorplan", str(kitchen), str(work / "out-kitchen"))
+        result["speed_kitchen"] = {
+            "frames": ours["counts"]["frames"],
+            "fps": ours["counts"]["fps"],
+            "decode_only_fps": decode["frames"] / decode["time_s"],
+            "time_over_decode": ours["timings_s"]["frame_loop"] / decode["time_s"],
+            "target_met": ours["counts"]["fps"] >= 30.0,
+        }
     # 4. memory flat in sequence length: first N/10 frames vs all N of the same scan
     long = work / "home3-0-amcl"
     short = _subset_scan(long, work / "home3-0-short", FRAMES // 10)

@@ -25,6 +25,10 @@ class BadInputError(SemmapError):
         self.problem = problem
         super().__init__(problem if path is None else f"{path}: {problem}")
 
+    def __reduce__(self) -> tuple:
+        """Rebuilt from its own arguments, so it crosses process boundaries (process pools, dask)."""
+        return type(self), (self.path, self.problem)
+
 
 class ConfigError(BadInputError):
     """A configuration file, preset or --set override is wrong (unknown key, bad type)."""
@@ -39,3 +43,6 @@ class BrokenFrameError(BadInputError):
     def __init__(self, path: str | Path, problem: str, frame: int):
         self.frame = frame
         super().__init__(path, problem)
+
+    def __reduce__(self) -> tuple:
+        return type(self), (self.path, self.problem, self.frame)

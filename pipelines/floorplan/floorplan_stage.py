@@ -12,7 +12,7 @@ import numpy as np
 from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.floorplan.artifacts import write_artifacts
-from pipelines.floorplan.fusion import WallFace, WallMap, observe
+from pipelines.floorplan.fusion import WallFace, WallMap, has_wall_evidence, observe
 from pipelines.floorplan.openings import VoteGrid, cast_votes, extract_openings, nearest_around
 from pipelines.floorplan.patches import extract_patches
 from pipelines.floorplan.refine import FloorPlan, build_floorplan
@@ -147,7 +147,7 @@ class FloorplanBuilder:
     def finish(self) -> FloorPlan:
         """Global refinement of the map into the floor plan."""
         t = time.perf_counter()
-        faces = [f for f in self.map.faces.values() if f.frames >= self.config["min_observations"]]
+        faces = [f for f in self.map.faces.values() if has_wall_evidence(f, self.config)]
         floor, ceiling = self.floor_ceiling()
         thickness = face_thickness(faces, self.config)
         openings = {f.id: extract_openings(f.votes, floor, self.config) for f in faces if f.votes is not None}

@@ -159,6 +159,23 @@ class WallFace:
     def along(self, xy: np.ndarray) -> np.ndarray:
         return (np.asarray(xy)[..., :2] - self.anchor) @ self.direction
 
+    @property
+    def seen_area(self) -> float:
+        """Area of wall the face was seen over (m²): its extent along the wall times its height."""
+        return max(self.s_range[1] - self.s_range[0], 0.0) * max(self.z_range[1] - self.z_range[0], 0.0)
+
+
+def has_wall_evidence(face: WallFace, config: dict) -> bool:
+    """Whether a fused face is kept as a wall (docs/floorplan.md, "Evidence"): placed within
+    `max_wall_sigma_m` where it was seen (1σ of its offset, pose errors included), and either seen over
+    `min_wall_area_m2` in `min_observations` frames or more, or glimpsed in fewer over at least
+    `min_glimpse_area_m2`. A strip seen in many frames, or a face the poses leave uncertain, is no wall."""
+    if float(np.sqrt(face.local_cov[2, 2])) > config["max_wall_sigma_m"]:
+        return False
+    if face.frames >= config["min_observations"]:
+        return face.seen_area >= config["min_wall_area_m2"]
+    return face.seen_area >= config["min_glimpse_area_m2"]
+
 
 class WallMap:
     """The map state of the stage: wall faces and their spatial index (azimuth bin, xy cell)."""
