@@ -61,6 +61,8 @@ CLASSES: dict[str, ObjectClass] = {
     "suitcase": _c(0.45, 0.25, 0.65, "floor"),
     "toothbrush": _c(0.02, 0.02, 0.18, "on"),
     "hair drier": _c(0.2, 0.1, 0.25, "on"),
+    "bicycle": _c(1.7, 0.55, 1.0, "wall"),
+    "car": _c(4.3, 1.8, 1.45, "wall", jitter=0.05),
     # Outside the COCO label set (the detector's out-of-distribution errors)
     "lamp": _c(0.35, 0.35, 1.6, "floor"),
     "table lamp": _c(0.25, 0.25, 0.45, "on"),
@@ -182,6 +184,33 @@ ROOM_TABLE: dict[str, list[tuple[str, int, int]]] = {
         ("planter", 0, 1),
         ("radiator", 0, 1),
         ("backpack", 0, 1),
+    ],
+    "closet": [
+        ("shelf", 0, 1),
+        ("suitcase", 0, 1),
+        ("backpack", 0, 1),
+    ],
+    "pantry": [
+        ("shelf", 1, 2),
+        ("cabinet", 0, 1),
+        ("bottle", 0, 2),
+        ("bowl", 0, 1),
+    ],
+    "laundry": [
+        ("washing machine", 1, 2),
+        ("sink", 0, 1),
+        ("cabinet", 0, 1),
+        ("shelf", 0, 1),
+        ("bottle", 0, 2),
+        ("trash can", 0, 1),
+    ],
+    "garage": [
+        ("car", 0, 1),
+        ("bicycle", 0, 2),
+        ("shelf", 0, 2),
+        ("cabinet", 0, 1),
+        ("trash can", 0, 2),
+        ("suitcase", 0, 1),
     ],
 }
 

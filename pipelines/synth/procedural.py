@@ -40,7 +40,7 @@ def generate_layout(config: dict, seed: int) -> Layout:
     )
     walls = _walls(cells, height, config, rng, start=0 if corridor else int(np.argmax(_areas(cells))))
     layout = Layout(f"{config['building']}-{seed}", rooms, walls)
-    return layout.with_objects(_Furnisher(layout, config, rng).furnish())
+    return layout.with_objects(Furnisher(layout, config, rng).furnish())
 
 
 # ---- partition -------------------------------------------------------------------------------------
@@ -194,7 +194,7 @@ def _categories(
 # ---- walls -----------------------------------------------------------------------------------------
 
 
-def _edges(cells: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, int, int | None]]:
+def boundary_edges(cells: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, int, int | None]]:
     """Maximal boundary segments (a, b, cell, neighbour cell or None) with T-junctions resolved; each once."""
     verts = np.concatenate(cells)
     out, seen = [], set()
@@ -229,7 +229,7 @@ def _edges(cells: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray, int, i
 def _walls(
     cells: list[np.ndarray], height: float, config: dict, rng: np.random.Generator, start: int
 ) -> tuple:
-    edges = _edges(cells)
+    edges = boundary_edges(cells)
     thickness = [
         rng.uniform(*(config["exterior_thickness"] if nb is None else config["interior_thickness"]))
         for _, _, _, nb in edges
@@ -324,6 +324,23 @@ def _segments_blocked(
     return (t_in < t_out) & (t_out > 0) & (t_in < 1)
 
 
+def _segments_leave(start: np.ndarray, end: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """(S,) bool: segment start→end ((S, 2) each) properly crosses an edge of polygon (E, 2): a sight
+    line between two points of a non-convex room that passes behind one of its reflex corners."""
+
+    def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    d = (end - start)[:, None]
+    e = (np.roll(poly, -1, axis=0) - poly)[None]
+    w = poly[None] - start[:, None]
+    denom = cross(d, e)
+    ok = np.abs(denom) > 1e-12
+    denom = np.where(ok, denom, 1.0)
+    t, s = cross(w, e) / denom, cross(w, d) / denom
+    return (ok & (t > 1e-6) & (t < 1 - 1e-6) & (s > 1e-6) & (s < 1 - 1e-6)).any(1)
+
+
 def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
     """Separating-axis test of two convex polygons (N, 2)."""
     for poly in (a, b):
@@ -335,7 +352,7 @@ def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-class _Furnisher:
+class Furnisher:
     """Places the catalog's objects room by room, keeping every room walkable between its doors."""
 
     def __init__(self, layout: Layout, config: dict, rng: np.random.Generator):
@@ -393,8 +410,8 @@ class _Furnisher:
         return self._eyes_cache[1:]
 
     def _hidden(self, placed: list[_Placed], which: range | list[int]) -> np.ndarray:
-        """Per object in `which`: no face point is in sight of any eye in its (convex) room past the other
-        objects' boxes."""
+        """Per object in `which`: no face point is in sight of any eye in its room past the other objects'
+        boxes and the room's own reflex corners (rooms need not be convex)."""
         eyes, rows, cols = self._eyes()
         rooms = {r.id: r for r in self.layout.rooms}
         centres = np.array([p.obj.centre for p in placed])
@@ -403,7 +420,8 @@ class _Furnisher:
         hidden = np.ones(len(which), bool)
         for j, k in enumerate(which):
             points, normals = _box_faces(centres[k], sizes[k], yaws[k])
-            inside = self._room_mask(rooms[placed[k].obj.room])[rows, cols]
+            room = rooms[placed[k].obj.room]
+            inside = self._room_mask(room)[rows, cols]
             near = eyes[
                 inside & (np.linalg.norm(eyes[:, :2] - centres[k, :2], axis=1) < self.config["depth_max_m"])
             ]
@@ -411,7 +429,8 @@ class _Furnisher:
             if len(e):
                 blocked = _segments_blocked(near[e], points[f], centres, sizes, yaws)
                 blocked[:, k] = False
-                hidden[j] = bool(blocked.any(1).all())
+                around = _segments_leave(near[e, :2], points[f, :2], np.asarray(room.polygon))
+                hidden[j] = bool((blocked.any(1) | around).all())
         return hidden
 
     def _wishlist(self, category: str) -> list[tuple[str, bool]]:
@@ -446,6 +465,8 @@ class _Furnisher:
                 pose = self._against_wall(room, size, cls)
             else:
                 pose = self._free(room, size)
+            if pose is not None and placement != "on":  # stand on the room's own floor (a garage's step)
+                pose = (pose[0] + np.array([0.0, 0.0, room.floor_z]), *pose[1:])
             if pose is not None and self._fits(room, pose[0], size, pose[1], placement):
                 centre, yaw, *support = pose
                 self._discs.append((*centre[:2], float(np.hypot(*size[:2])) / 2, *self._z(centre, size)))

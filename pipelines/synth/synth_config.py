@@ -14,7 +14,12 @@ SPEC: dict[str, Param] = {
     "seed": Param(0, "random seed of the layout, trajectory and every noise source"),
     "layout": Param("", "layout file to render (docs/layout-format.md); empty: a procedural layout"),
     # layout
-    "building": Param("home", "room categories to draw: home or office", ("home", "office")),
+    "building": Param(
+        "home",
+        "what to build: home or office (a partition of rooms_min–rooms_max rooms), or home-large "
+        "(a 100–250 m² home of 13–15 rooms composed from zones; ignores the room count and size keys)",
+        ("home", "office", "home-large"),
+    ),
     "rooms_min": Param(3, "fewest rooms (2 to 8)"),
     "rooms_max": Param(4, "most rooms (2 to 8)"),
     "corridor": Param(False, "split off a corridor strip first; every other room opens onto it"),
@@ -94,6 +99,7 @@ SPEC: dict[str, Param] = {
 }
 
 _HOME = {"building": "home", "corridor": False}
+_LARGE = {"building": "home-large", "corridor": False, "exterior_thickness": [0.2, 0.35]}
 PRESETS: dict[str, dict] = {
     "home3": {**_HOME, "rooms_min": 3, "rooms_max": 4, "free_angle_fraction": 0.33},
     "home-manhattan": {**_HOME, "rooms_min": 3, "rooms_max": 5, "free_angle_fraction": 0.0},
@@ -106,6 +112,9 @@ PRESETS: dict[str, dict] = {
         "free_angle_fraction": 0.15,
         "room_area_m2": 14.0,
     },
+    "home-large": {**_LARGE, "free_angle_fraction": 0.0},
+    "home-large-free": {**_LARGE, "free_angle_fraction": 1.0},
+    "home-large-corridor": {**_LARGE, "corridor": True, "free_angle_fraction": 0.33},
     "tiny": {
         **_HOME,
         "rooms_min": 2,

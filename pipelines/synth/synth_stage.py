@@ -27,6 +27,7 @@ from pipelines.synth.coco_labels import COCO_LABELS
 from pipelines.synth.coverage import plan_coverage
 from pipelines.synth.detector import SimulatedDetector
 from pipelines.synth.ground_truth import Visibility, write_ground_truth
+from pipelines.synth.home_large import generate_home
 from pipelines.synth.layout import Layout
 from pipelines.synth.old_places import OldPlaceVisibility
 from pipelines.synth.pose_noise import noisy_poses
@@ -52,7 +53,7 @@ def load_layout(config: dict) -> Layout:
     seed = int(config["seed"])
     if config["layout"]:
         return Layout.load(Path(config["layout"]), COCO_LABELS)
-    return generate_layout(config, seed)
+    return (generate_home if config["building"] == "home-large" else generate_layout)(config, seed)
 
 
 @dataclass(frozen=True)
