@@ -465,8 +465,6 @@ class Furnisher:
                 pose = self._against_wall(room, size, cls)
             else:
                 pose = self._free(room, size)
-            if pose is not None and placement != "on":  # stand on the room's own floor (a garage's step)
-                pose = (pose[0] + np.array([0.0, 0.0, room.floor_z]), *pose[1:])
             if pose is not None and self._fits(room, pose[0], size, pose[1], placement):
                 centre, yaw, *support = pose
                 self._discs.append((*centre[:2], float(np.hypot(*size[:2])) / 2, *self._z(centre, size)))
@@ -606,7 +604,7 @@ class Furnisher:
         doors = [
             np.round(self.grid.to_px(p)).astype(int) - offset
             for w, o in self.layout.openings
-            if o.kind == "door" and _point_on_boundary(poly, p := _opening_centre(w, o))
+            if o.kind == "door" and len(w.rooms) != 1 and _point_on_boundary(poly, p := _opening_centre(w, o))
         ]
         ids = {int(labels[r, c]) for c, r in doors if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]}
         if len(ids) != 1 or 0 in ids:

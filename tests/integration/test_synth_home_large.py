@@ -1,0 +1,26 @@
+"""`semmap synth --preset home-large` end to end: a small render of a large home gives a valid scan whose
+ground truth is the generated plan (rooms with their floor step, walls with the rooms they separate)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pipelines.io.config import resolve_config
+from pipelines.io.tables import scan as scan_files
+from pipelines.synth import synth_stage
+from pipelines.synth.home_large import generate_home
+from pipelines.synth.synth_config import PRESETS, SPEC
+
+
+def test_home_large_renders_end_to_end(tmp_path: Path) -> None:
+    cfg = resolve_config(SPEC, PRESETS, "home-large", overrides=["width=160", "height=120", "frames=30"])
+    synth_stage.run(synth_stage.Inputs(), tmp_path / "scan", cfg)
+    assert scan_files.FRAMES.read(tmp_path / "scan").num_rows == 30
+    gt = json.loads((tmp_path / "scan" / "gt" / "floorplan.json").read_text())
+    layout = generate_home(cfg, 0)
+    assert [r["category"] for r in gt["rooms"]] == [r.category for r in layout.rooms]
+    assert next(r["floor_z"] for r in gt["rooms"] if r["category"] == "garage") < -0.09
+    assert all(1 <= len(w["rooms"]) <= 2 for w in gt["walls"])
+    (garage,) = [r for r in layout.rooms if r.category == "garage"]
+    assert any(o.room == garage.id for o in layout.objects)  # furnished, its exterior door notwithstanding
