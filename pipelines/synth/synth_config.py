@@ -17,7 +17,7 @@ SPEC: dict[str, Param] = {
     "building": Param(
         "home",
         "what to build: home or office (a partition of rooms_min–rooms_max rooms), or home-large "
-        "(a 100–250 m² home of 13–15 rooms composed from zones; ignores the room count and size keys)",
+        "(a 150–210 m² home of 13–15 rooms composed from zones; ignores the room count and size keys)",
         ("home", "office", "home-large"),
     ),
     "rooms_min": Param(3, "fewest rooms (2 to 8)"),
