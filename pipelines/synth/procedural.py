@@ -568,7 +568,7 @@ class Furnisher:
                 return False
         if placement == "on":  # not right behind a taller object on the same support
             candidate = _Placed(
-                replace(self.placed[0].obj, centre=tuple(centre), size=tuple(size), yaw=yaw),
+                replace(self.placed[0].obj, centre=tuple(centre), size=tuple(size), yaw=yaw, room=room.id),
                 corners,
                 (z0, z1),
             )
