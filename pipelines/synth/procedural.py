@@ -341,8 +341,8 @@ def _segments_leave(start: np.ndarray, end: np.ndarray, poly: np.ndarray) -> np.
     return (ok & (t > 1e-6) & (t < 1 - 1e-6) & (s > 1e-6) & (s < 1 - 1e-6)).any(1)
 
 
-def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test of two convex polygons (N, 2)."""
+def convex_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex polygons (N, 2); touching is not overlapping."""
     for poly in (a, b):
         e = np.roll(poly, -1, axis=0) - poly
         axes = np.stack([-e[:, 1], e[:, 0]], 1)
@@ -564,7 +564,7 @@ class Furnisher:
                 & (disc[:, 3] < z1 - 1e-6)
                 & (z0 < disc[:, 4] - 1e-6)
             )
-            if any(_overlap(corners, self.placed[i].corners) for i in np.flatnonzero(near)):
+            if any(convex_overlap(corners, self.placed[i].corners) for i in np.flatnonzero(near)):
                 return False
         if placement == "on":  # not right behind a taller object on the same support
             candidate = _Placed(

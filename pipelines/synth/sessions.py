@@ -22,6 +22,7 @@ import numpy as np
 from pipelines.synth.catalog import CLASSES, ROOM_TABLE, in_label_set
 from pipelines.synth.grid import Grid, box_corners, wall_pieces_2d
 from pipelines.synth.layout import Layout, Room, SceneObject, Wall, polygon_area
+from pipelines.synth.procedural import convex_overlap
 
 CHANGE_SHARES = {"moved": 0.5, "removed": 0.25, "added": 0.25}  # of round(fraction · objects) changes
 SAME_ROOM_PROBABILITY = 0.5  # a moved object stays in its room this often, else goes to another
@@ -51,11 +52,6 @@ def _bottom_top(obj: SceneObject) -> tuple[float, float]:
 
 def _footprint(obj: SceneObject) -> np.ndarray:
     return box_corners(np.asarray(obj.centre), np.asarray(obj.size), obj.yaw)
-
-
-def _intersect(a: np.ndarray, b: np.ndarray) -> bool:
-    area, _ = cv2.intersectConvexConvex(a.astype(np.float32), b.astype(np.float32))
-    return area > 1e-6
 
 
 def _ccw(room: Room) -> np.ndarray:
@@ -228,17 +224,17 @@ class _Editor:
             if other is support:
                 continue
             o0, o1 = _bottom_top(other)
-            if o0 < z1 - 1e-6 and z0 < o1 - 1e-6 and _intersect(corners, _footprint(other)):
+            if o0 < z1 - 1e-6 and z0 < o1 - 1e-6 and convex_overlap(corners, _footprint(other)):
                 return False
         if placement == "on":
             return True
         contour = _ccw(room).astype(np.float32)
         if any(cv2.pointPolygonTest(contour, (float(x), float(y)), False) < 0 for x, y in corners):
             return False
-        if any(_intersect(corners, w) for w in self.walls):
+        if any(convex_overlap(corners, w) for w in self.walls):
             return False
         hung = placement == "wall" and z0 > MOUNT_BOTTOM_M
-        if any(_intersect(corners, zone) for zone in (self.mount_zones if hung else self.door_zones)):
+        if any(convex_overlap(corners, zone) for zone in (self.mount_zones if hung else self.door_zones)):
             return False
         if z0 >= FLOOR_LEVEL_M:
             return True
@@ -268,7 +264,7 @@ class _Editor:
         if _bottom_top(obj)[0] > MOUNT_BOTTOM_M:
             return True
         grown = box_corners(np.asarray(obj.centre), np.asarray(obj.size[:2]) + 2 * WALL_GAP_M, obj.yaw)
-        return any(_intersect(grown, w) for w in self.walls)
+        return any(convex_overlap(grown, w) for w in self.walls)
 
     def _door_groups(self, objects: tuple[SceneObject, ...]) -> int:
         """In how many separate pieces the robot's free space holds the doors (1: all connected)."""

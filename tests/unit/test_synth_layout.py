@@ -28,8 +28,9 @@ def _right_angled(az: float) -> bool:
     return abs(np.sin(2 * az)) < 1e-6
 
 
-@pytest.mark.parametrize("preset", list(PRESETS))
+@pytest.mark.parametrize("preset", [p for p in PRESETS if PRESETS[p].get("building") != "home-large"])
 def test_procedural_layouts_are_valid_homes(preset: str) -> None:
+    """The partition presets (the home-large ones: test_synth_home_plan.py)."""
     cfg = resolve_config(SPEC, PRESETS, preset)
     for seed in range(2):
         layout = _layout(preset, seed)
