@@ -81,8 +81,9 @@ class _Openings:
     def length(self, k: int) -> float:
         return float(np.linalg.norm(self.edges[k][1] - self.edges[k][0]))
 
-    def between(self, i: int, j: int | None, segment: tuple | None = None) -> int | None:
-        """The longest free edge between rooms i and j (j None: exterior), on `segment` if given."""
+    def between(self, i: int, j: int | None, segment: tuple | None = None) -> int:
+        """The longest free edge between rooms i and j (j None: exterior), on `segment` if given (the
+        plan guarantees one)."""
         ks = [
             k
             for k, (a, b, ci, nb) in enumerate(self.edges)
@@ -90,7 +91,7 @@ class _Openings:
             and k not in self.on
             and (segment is None or _on_segment((a + b) / 2, *map(np.asarray, segment)))
         ]
-        return max(ks, key=self.length, default=None)
+        return max(ks, key=self.length)
 
     def add(
         self, k: int, kind: str, width: float, z: tuple[float, float], start: float | None = None
@@ -110,7 +111,7 @@ class _Openings:
         abutting = max(
             (
                 t
-                for j, (p, q, *_), t in zip(range(len(self.edges)), self.edges, self.thickness, strict=True)
+                for j, ((p, q, *_), t) in enumerate(zip(self.edges, self.thickness, strict=True))
                 if j != k and _on_segment(end, p, q)
             ),
             default=0.0,
@@ -118,13 +119,15 @@ class _Openings:
         offset = abutting / 2 + self.rng.uniform(*_JAMB)
         self.add(k, "door", width, z, self.length(k) - offset - width if far_end else offset)
 
-    def windows(self, k: int, height: float, bay: bool) -> None:
+    def window(self, k: int, height: float, bay: bool) -> None:
+        """A window on edge k: as wide as a bay wall allows, or 0.8–1.8 m; its sill 0.55–0.9 m."""
         length = self.length(k)
         width = min(1.1, length - 0.3) if bay else self.rng.uniform(0.8, min(1.8, length - 2 * _MARGIN))
         self.add(k, "window", width, (float(self.rng.uniform(0.55, 0.9)), min(2.2, height - 0.15)))
 
 
 def _walls(plan: Plan, height: float, config: dict, rng: np.random.Generator) -> tuple[Wall, ...]:
+    """The plan's walls with their openings, placed in the module docstring's order."""
     rooms = plan.rooms
     edges = boundary_edges([r.polygon for r in rooms])
     thickness = _thicknesses(edges, plan.exterior_thickness, config, rng)
@@ -173,14 +176,14 @@ def _walls(plan: Plan, height: float, config: dict, rng: np.random.Generator) ->
     ]
     for k, (*_, nb) in enumerate(edges):
         if k in bays:
-            ops.windows(k, height, bay=True)
+            ops.window(k, height, bay=True)
         elif (
             nb is None
             and k not in ops.on
             and ops.length(k) >= 1.4 + 2 * _MARGIN
             and rng.random() < config["window_probability"]
         ):
-            ops.windows(k, height, bay=False)
+            ops.window(k, height, bay=False)
     walls, next_opening = [], 1
     for k, (a, b, ci, nb) in enumerate(edges):
         openings = []
