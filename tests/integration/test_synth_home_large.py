@@ -17,10 +17,10 @@ def test_home_large_renders_end_to_end(tmp_path: Path) -> None:
     cfg = resolve_config(SPEC, PRESETS, "home-large", overrides=["width=160", "height=120", "frames=30"])
     synth_stage.run(synth_stage.Inputs(), tmp_path / "scan", cfg)
     assert scan_files.FRAMES.read(tmp_path / "scan").num_rows == 30
-    gt = json.loads((tmp_path / "scan" / "gt" / "floorplan.json").read_text())
-    layout = generate_home(cfg, 0)
-    assert [r["category"] for r in gt["rooms"]] == [r.category for r in layout.rooms]
+    gt = json.loads((tmp_path / "scan" / "gt" / "layout.json").read_text())
+    layout = generate_home(cfg, 0).to_json()  # the generator is deterministic in the seed
+    assert {k: gt[k] for k in ("rooms", "walls", "objects")} == {
+        k: layout[k] for k in ("rooms", "walls", "objects")
+    }
     assert next(r["floor_z"] for r in gt["rooms"] if r["category"] == "garage") < -0.09
-    assert all(1 <= len(w["rooms"]) <= 2 for w in gt["walls"])
-    (garage,) = [r for r in layout.rooms if r.category == "garage"]
-    assert any(o.room == garage.id for o in layout.objects)  # furnished, its exterior door notwithstanding
+    assert all(1 <= len(w["rooms"]) <= 2 for w in gt["walls"]) and gt["objects"]

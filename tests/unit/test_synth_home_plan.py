@@ -13,7 +13,7 @@ from pipelines.io.config import resolve_config
 from pipelines.synth.grid import Grid
 from pipelines.synth.home_large import home_layout
 from pipelines.synth.layout import PASSABLE_KINDS, Layout, Wall, layout_problem, polygon_area
-from pipelines.synth.procedural import _segments_leave
+from pipelines.synth.procedural import Furnisher, _segments_leave
 from pipelines.synth.synth_config import PRESETS, SPEC
 
 LARGE = ("home-large", "home-large-free", "home-large-corridor")
@@ -172,3 +172,15 @@ def test_sight_lines_leave_an_l_shaped_room() -> None:
     start = np.array([[3.5, 1.0], [3.5, 1.0], [1.0, 3.5]])
     end = np.array([[1.0, 3.5], [1.0, 1.0], [1.5, 0.5]])
     assert _segments_leave(start, end, ell).tolist() == [True, False, False]
+
+
+def test_a_room_with_an_exterior_door_stays_walkable() -> None:
+    """The corridor holds the front door (an exterior wall's, leading nowhere the robot can go): the
+    furnisher still finds the empty corridor walkable between its doors, so it can be furnished."""
+    cfg = resolve_config(SPEC, PRESETS, "home-large")
+    layout = _layout("home-large", 0)
+    corridor = layout.rooms[0]
+    assert corridor.category == "corridor"
+    assert any(len(w.rooms) == 1 and o.kind == "door" for w, o in layout.openings if corridor.id in w.rooms)
+    furnisher = Furnisher(layout, cfg, np.random.default_rng(0))
+    assert furnisher._walkable_room(corridor, furnisher.walkable)
