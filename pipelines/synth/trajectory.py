@@ -91,11 +91,15 @@ def plan_route(
 def _viewpoints(
     layout: Layout, grid: Grid, ok: np.ndarray, clearance: np.ndarray
 ) -> dict[int, list[np.ndarray]]:
-    """Room id → its viewpoints: the most open free spot, plus a far second one in large rooms."""
+    """Room id → its viewpoints: the most open free spot, plus a far second one in large rooms. A room
+    gets none unless the robot fits wholly inside it somewhere (a free spot whose nearest obstacle lies
+    in the room itself): a closet narrower than the robot has none, though the robot reaches into its
+    doorway."""
     out = {}
     for room in layout.rooms:
-        inside = grid.polygon_mask(np.asarray(room.polygon)) & ok
-        if not inside.any():
+        mask = grid.polygon_mask(np.asarray(room.polygon))
+        inside = mask & ok
+        if not (inside & (grid.clearance(mask & (clearance > 0)) >= clearance - 1e-4)).any():
             continue
         score = np.where(inside, clearance, -1)
         r, c = np.unravel_index(np.argmax(score), score.shape)
