@@ -61,8 +61,6 @@ CLASSES: dict[str, ObjectClass] = {
     "suitcase": _c(0.45, 0.25, 0.65, "floor"),
     "toothbrush": _c(0.02, 0.02, 0.18, "on"),
     "hair drier": _c(0.2, 0.1, 0.25, "on"),
-    "bicycle": _c(1.7, 0.55, 1.0, "wall"),
-    "car": _c(4.3, 1.8, 1.45, "wall", jitter=0.05),
     # Outside the COCO label set (the detector's out-of-distribution errors)
     "lamp": _c(0.35, 0.35, 1.6, "floor"),
     "table lamp": _c(0.25, 0.25, 0.45, "on"),
@@ -185,6 +183,8 @@ ROOM_TABLE: dict[str, list[tuple[str, int, int]]] = {
         ("radiator", 0, 1),
         ("backpack", 0, 1),
     ],
+    # the large homes' rooms (home_plan.py) use classes other rooms have: the distractor pool of every
+    # room, hence every scene of the partition presets, stays as it was (the catalog has no car)
     "closet": [
         ("shelf", 0, 1),
         ("suitcase", 0, 1),
@@ -205,8 +205,6 @@ ROOM_TABLE: dict[str, list[tuple[str, int, int]]] = {
         ("trash can", 0, 1),
     ],
     "garage": [
-        ("car", 0, 1),
-        ("bicycle", 0, 2),
         ("shelf", 0, 2),
         ("cabinet", 0, 1),
         ("trash can", 0, 2),
