@@ -183,6 +183,33 @@ ROOM_TABLE: dict[str, list[tuple[str, int, int]]] = {
         ("radiator", 0, 1),
         ("backpack", 0, 1),
     ],
+    # the large homes' rooms (home_plan.py) use classes other rooms have: the distractor pool of every
+    # room, hence every scene of the partition presets, stays as it was (the catalog has no car)
+    "closet": [
+        ("shelf", 0, 1),
+        ("suitcase", 0, 1),
+        ("backpack", 0, 1),
+    ],
+    "pantry": [
+        ("shelf", 1, 2),
+        ("cabinet", 0, 1),
+        ("bottle", 0, 2),
+        ("bowl", 0, 1),
+    ],
+    "laundry": [
+        ("washing machine", 1, 2),
+        ("sink", 0, 1),
+        ("cabinet", 0, 1),
+        ("shelf", 0, 1),
+        ("bottle", 0, 2),
+        ("trash can", 0, 1),
+    ],
+    "garage": [
+        ("shelf", 0, 2),
+        ("cabinet", 0, 1),
+        ("trash can", 0, 2),
+        ("suitcase", 0, 1),
+    ],
 }
 
 CATEGORIES: tuple[str, ...] = tuple(ROOM_TABLE)
