@@ -110,9 +110,15 @@ CONFIG: dict[str, Param] = {
         0.6, "a patch joins a wall only if they overlap or leave at most this gap (m)", bounds=NON_NEGATIVE
     ),
     "min_observations": Param(3, "walls seen in fewer frames are dropped", bounds=AT_LEAST_ONE),
-    "min_wall_area_m2": Param(0.0, "faces seen over less wall (extent along it × height) are dropped (m²)", bounds=NON_NEGATIVE),
-    "min_glimpse_area_m2": Param(1e9, "faces seen in fewer than min_observations frames need this area (m²)", bounds=NON_NEGATIVE),
-    "max_wall_sigma_m": Param(10.0, "faces whose offset std where seen is larger are dropped (m)", bounds=POSITIVE),
+    "min_wall_area_m2": Param(
+        0.0, "faces seen over less wall (extent along it × height) are dropped (m²)", bounds=NON_NEGATIVE
+    ),
+    "min_glimpse_area_m2": Param(
+        1e9, "faces seen in fewer than min_observations frames need this area (m²)", bounds=NON_NEGATIVE
+    ),
+    "max_wall_sigma_m": Param(
+        10.0, "faces whose offset std where seen is larger are dropped (m)", bounds=POSITIVE
+    ),
     # thickness (item 5)
     "thickness_min_m": Param(
         0.04, "thinnest wall paired from two antiparallel faces (m)", bounds=NON_NEGATIVE

@@ -606,7 +606,9 @@ class Furnisher:
         doors = [
             np.round(self.grid.to_px(p)).astype(int) - offset
             for w, o in self.layout.openings
-            if o.kind in PASSABLE_KINDS and len(w.rooms) != 1 and _point_on_boundary(poly, p := _opening_centre(w, o))
+            if o.kind in PASSABLE_KINDS
+            and len(w.rooms) != 1
+            and _point_on_boundary(poly, p := _opening_centre(w, o))
         ]
         ids = {int(labels[r, c]) for c, r in doors if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]}
         if len(ids) != 1 or 0 in ids:
