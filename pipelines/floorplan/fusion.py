@@ -166,15 +166,17 @@ class WallFace:
 
 
 def has_wall_evidence(face: WallFace, config: dict) -> bool:
-    """Whether a fused face is kept as a wall (docs/floorplan.md, "Evidence"): placed within
-    `max_wall_sigma_m` where it was seen (1σ of its offset, pose errors included), and either seen over
-    `min_wall_area_m2` in `min_observations` frames or more, or glimpsed in fewer over at least
-    `min_glimpse_area_m2`. A strip seen in many frames, or a face the poses leave uncertain, is no wall."""
+    """Whether a fused face is kept as a wall (docs/floorplan.md, "Which faces are walls"): placed within
+    `max_wall_sigma_m` where it was seen (1σ of its offset, pose errors included) and seen over at least
+    `min_wall_area_m2`, in `min_observations` frames or more, or, when `min_glimpse_area_m2` > 0, in
+    fewer over at least that area. A strip seen in many frames, or a face the poses leave uncertain,
+    is no wall however often it was seen."""
     if float(np.sqrt(face.local_cov[2, 2])) > config["max_wall_sigma_m"]:
         return False
     if face.frames >= config["min_observations"]:
         return face.seen_area >= config["min_wall_area_m2"]
-    return face.seen_area >= config["min_glimpse_area_m2"]
+    glimpse = config["min_glimpse_area_m2"]
+    return 0.0 < glimpse <= face.seen_area
 
 
 class WallMap:

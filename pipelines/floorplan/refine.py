@@ -1,6 +1,6 @@
 """Global refinement (issue item 7): from fused wall faces to a floor plan of walls, openings and rooms.
 
-1. Faces seen in fewer than `min_observations` frames are dropped.
+1. Faces without the evidence of a wall are dropped (fusion.has_wall_evidence).
 2. Each face becomes a centreline candidate: its plane moved back by half its wall's thickness.
 3. Parallel candidates closer than `merge_offset_m` that overlap (or nearly) are one wall: the two faces
    of a wall meet at its centre, duplicate faces coincide.
