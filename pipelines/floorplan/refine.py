@@ -5,9 +5,10 @@
 3. Parallel candidates closer than `merge_offset_m` that overlap (or nearly) are one wall: the two faces
    of a wall meet at its centre, duplicate faces coincide.
 4. Endpoints snap to wall–wall intersections (back by at most `snap_m`, forward by at most `extend_m`).
-5. Walls are split where another wall ends on them (T-junctions), so every piece separates one pair of
-   spaces, as the wall graph of the rooms needs; pieces shorter than `min_wall_length_m` are not
-   reported as walls (those between two junctions still close the rooms).
+5. Walls are split where another wall ends on them (T-junctions) or crosses them with `snap_m` to spare
+   on all four sides (X-junctions), so every piece separates one pair of spaces, as the wall graph of the
+   rooms needs; pieces shorter than `min_wall_length_m` are not reported as walls (those between two
+   junctions still close the rooms).
 6. Heights run from the floor to the ceiling; openings are attached to the piece they lie on, merged
    across the faces that saw them, told doors from windows (openings.classify) and doors extended to
    the floor.
@@ -210,18 +211,32 @@ def close_gaps(lines: list[_Line], config: dict) -> None:
                 ln.t1 = t
 
 
+def _crossings(ln: _Line, lines: list[_Line], spare: float) -> list[float]:
+    """Positions along `ln` where another line crosses it with at least `spare` of both lines on either
+    side (X-junctions, where four rooms meet; an end that only overshoots a wall is no junction)."""
+    out = []
+    for other in lines:
+        x = None if other is ln else _intersection(ln, other)
+        if x is None:
+            continue
+        t, t_other = float(ln.u @ x), float(other.u @ x)
+        if ln.t0 + spare <= t <= ln.t1 - spare and other.t0 + spare <= t_other <= other.t1 - spare:
+            out.append(t)
+    return out
+
+
 def split_at_junctions(lines: list[_Line], config: dict) -> list[tuple[_Line, float, float]]:
-    """(line, t0, t1) pieces: each line cut where another line's endpoint lies on it. Stubs shorter than
-    `min_wall_length_m` beyond a line's last junction are dropped; a short piece between two junctions is
-    kept (dropping it would disconnect the wall graph of the rooms), and build_floorplan leaves it out of
-    the walls."""
+    """(line, t0, t1) pieces: each line cut where another line's endpoint lies on it (T-junctions) or
+    another line crosses it (X-junctions). Stubs shorter than `min_wall_length_m` beyond a line's last
+    junction are dropped; a short piece between two junctions is kept (dropping it would disconnect the
+    wall graph of the rooms), and build_floorplan leaves it out of the walls."""
     min_len = config["min_wall_length_m"]
     ends = np.array([ln.point(t) for ln in lines for t in (ln.t0, ln.t1)]).reshape(-1, 2)
     owner = np.repeat(np.arange(len(lines)), 2)
     pieces = []
     for i, ln in enumerate(lines):
         on = (np.abs(ends @ ln.nv - ln.c) < _NODE_TOL_M) & (owner != i)
-        ts = ends[on] @ ln.u
+        ts = np.concatenate([ends[on] @ ln.u, _crossings(ln, lines, config["snap_m"])])
         bounds = [ln.t0, *np.unique(ts[(ts > ln.t0 + _NODE_TOL_M) & (ts < ln.t1 - _NODE_TOL_M)]), ln.t1]
         if len(bounds) > 2 and bounds[1] - bounds[0] < min_len:
             bounds.pop(0)

@@ -91,3 +91,15 @@ def test_a_short_piece_between_two_junctions_keeps_the_rooms_closed() -> None:
     b = _Line(np.array([0.0, 1.0]), -2.1, 0.0, 2.0, 1.0, [])  # x = 2.1, 10 cm further along
     pieces = [(t0, t1) for ln, t0, t1 in split_at_junctions([main, a, b], defaults()) if ln is main]
     assert pieces == [(0.0, 2.0), (2.0, 2.1), (2.1, 4.0)]
+
+
+def test_crossing_walls_split_each_other_but_an_overshooting_end_does_not() -> None:
+    from pipelines.floorplan.refine import _Line, split_at_junctions
+
+    main = _Line(np.array([1.0, 0.0]), 0.0, 0.0, 4.0, 1.0, [])  # y = 0, x 0 … 4
+    cross = _Line(np.array([0.0, 1.0]), -2.0, -2.0, 2.0, 1.0, [])  # x = 2, y −2 … 2: four rooms meet
+    over = _Line(np.array([0.0, 1.0]), -3.0, -0.3, 2.0, 1.0, [])  # x = 3, passes y = 0 by only 0.3 m
+    pieces = split_at_junctions([main, cross, over], defaults())
+    assert [(t0, t1) for ln, t0, t1 in pieces if ln is main] == [(0.0, 2.0), (2.0, 4.0)]
+    assert [(t0, t1) for ln, t0, t1 in pieces if ln is cross] == [(-2.0, 0.0), (0.0, 2.0)]
+    assert [(t0, t1) for ln, t0, t1 in pieces if ln is over] == [(-0.3, 2.0)]
