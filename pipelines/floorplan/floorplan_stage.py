@@ -13,7 +13,13 @@ from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.floorplan.artifacts import write_artifacts
 from pipelines.floorplan.fusion import WallFace, WallMap, observe
-from pipelines.floorplan.openings import VoteGrid, cast_votes, extract_openings, nearest_around
+from pipelines.floorplan.openings import (
+    VoteGrid,
+    cast_votes,
+    extract_openings,
+    first_wall_hit,
+    nearest_around,
+)
 from pipelines.floorplan.patches import extract_patches
 from pipelines.floorplan.refine import FloorPlan, build_floorplan
 from pipelines.floorplan.thickness import face_thickness
@@ -88,11 +94,14 @@ class FloorplanBuilder:
             rays = grid_rays(self.camera, s).reshape(-1, 3)
             rays_w = rays @ R.T.astype(np.float32)
             ray_norm = np.linalg.norm(rays, axis=1)  # rotation-invariant; the same for every face
-            depth = frame.depth[::s, ::s]
-            near = nearest_around(depth).ravel()
+            grid = frame.depth[::s, ::s]
+            near = nearest_around(grid).ravel()
+            depth = grid.ravel()
+            invalid = ~(np.isfinite(depth) & (depth > 0))
+            first = first_wall_hit(self.map.faces.values(), rays_w, T[:3, 3], invalid)
             for face in seen.values():
                 cast_votes(
-                    face, rays_w, ray_norm, T[:3, 3], depth.ravel(), near, self._z_bounds(face), self.config
+                    face, rays_w, ray_norm, T[:3, 3], depth, near, first, self._z_bounds(face), self.config
                 )
         self.tick("openings", t)
         self.frames += 1

@@ -14,6 +14,7 @@ uncertainty and free space was seen through it at floor level, else a window (`c
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
@@ -125,6 +126,7 @@ def cast_votes(
     centre: np.ndarray,
     depth: np.ndarray,
     near: np.ndarray,
+    first_hit: np.ndarray,
     z_bounds: tuple[float, float],
     config: dict,
 ) -> None:
@@ -158,15 +160,39 @@ def cast_votes(
     band = config["level_band_m"]
     level = (z_seen < z_bounds[0] + band) | (z_seen > z_bounds[1] - band)
     surface = valid & (np.abs(D - tt) < margin) & ~level
-    behind = valid & (D - tt > margin)
+    behind = valid & ((D - tt) * -denom[idx] > margin)
     glass = (
         ~valid
         & (cos_inc[idx] > np.cos(np.radians(config["opening_max_incidence_deg"])))
         & (near[idx] > tt + margin)
+        & (first_hit[idx] > tt - margin)
     )
     vote = surface | behind | glass
     floor_seen = behind & (z_seen < z_bounds[0] + config["door_free_height_m"])
     face.votes.add(s[vote], x[vote, 2], (behind | glass)[vote], floor_seen[vote])
+
+
+def first_wall_hit(
+    faces: Iterable[WallFace], rays_w: np.ndarray, centre: np.ndarray, rows: np.ndarray
+) -> np.ndarray:
+    """Per ray (world directions of z = 1 camera rays), the depth at which it first crosses a known wall
+    face inside the face's seen extent, for the rays selected by `rows` (inf elsewhere and where it
+    crosses none). Invalid depth behind a wall that stands in front of a plane is that wall, too close
+    to the sensor or seen at grazing incidence, not glass in the plane."""
+    out = np.full(len(rays_w), np.inf)
+    r = rays_w[rows]
+    best = np.full(len(r), np.inf)
+    for f in faces:
+        denom = r @ f.normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (f.mean[2] - f.normal @ centre) / denom
+        x = centre + t[:, None] * r
+        s = f.along(x)
+        hit = (t > 0) & (s > f.s_range[0]) & (s < f.s_range[1])
+        hit &= (x[:, 2] > f.z_range[0]) & (x[:, 2] < f.z_range[1])
+        best = np.where(hit & (t < best), t, best)
+    out[rows] = best
+    return out
 
 
 _STOP_SURFACE_SHARE = 0.25  # an opening grows over a line of cells unless this share of it is wall surface

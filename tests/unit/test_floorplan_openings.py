@@ -15,6 +15,7 @@ from pipelines.floorplan.openings import (
     cast_votes,
     classify,
     extract_openings,
+    first_wall_hit,
     largest_rectangle,
     nearest_around,
 )
@@ -179,7 +180,7 @@ def test_invalid_depth_votes_hole_inside_the_view_and_nothing_in_its_dead_border
     depth[:20] = 0.0  # dead border along the top of the image
     depth[100:160, 120:200] = 0.0  # glass
     cast_votes(face, rays @ R_LOOK_Y.T, np.linalg.norm(rays, axis=1), centre, depth.ravel(),
-               nearest_around(depth).ravel(), (0.0, 2.6), cfg)  # fmt: skip
+               nearest_around(depth).ravel(), np.full(len(rays), np.inf), (0.0, 2.6), cfg)  # fmt: skip
     surface, hole, _ = face.votes.counts
     z_hole = (face.votes.origin[1] + np.flatnonzero(hole.sum(axis=0))) * 0.05
     z_top = centre[2] + 3.0 * (CAMERA.cy - 20) / CAMERA.fy  # the lowest dead row meets the wall here
@@ -197,3 +198,43 @@ def test_surface_voted_at_the_foot_of_a_doorway_is_the_floor_not_a_sill() -> Non
         g.add(ss.ravel(), zz.ravel(), np.zeros(ss.size, bool))
     (door,) = extract_openings(g, -0.03, cfg)
     assert classify(door, -0.03, FLOOR_SIGMA, 2.5, cfg)[0] == "door"
+
+
+def wall_face(y: float, s_range: tuple[float, float]) -> WallFace:
+    """The wall y = `y` facing the origin (−y normal), s measured along it from x = 0, z 0–2.5 m."""
+    pps = plane_to_pps(np.array([0.0, -1.0, 0.0]), 0.0)
+    return WallFace(1, np.array([0.0, y]), pps, np.eye(3), list(s_range), [0.0, 2.5], votes=VoteGrid(0.05))
+
+
+def test_invalid_depth_behind_a_known_wall_in_front_is_that_wall_not_glass() -> None:
+    # a camera in a doorway, 0.15 m from the wall beside it: that wall is below the sensor's range and
+    # reads invalid over half the image, no valid depth near; the wall 1.5 m beyond it gets no glass vote
+    cfg = defaults(sample_width=CAMERA.width)
+    far, near_wall = wall_face(1.5, (-3.0, 3.0)), wall_face(0.15, (-3.0, 0.0))
+    rays = grid_rays(CAMERA, 1).reshape(-1, 3)
+    rays_w, centre = rays @ R_LOOK_Y.T, np.array([0.0, 0.0, 1.2])
+    depth = np.full((CAMERA.height, CAMERA.width), 1.5, np.float32)
+    depth[:, : CAMERA.width // 2] = 0.0  # the near wall's half of the view (x < 0)
+    depth = depth.ravel()
+    first = first_wall_hit([far, near_wall], rays_w, centre, depth == 0)
+    assert np.allclose(first[depth == 0], 0.15, atol=1e-6) and np.isinf(first[depth > 0]).all()
+    cast_votes(far, rays_w, np.linalg.norm(rays, axis=1), centre, depth,
+               np.full(depth.shape, np.inf), first, (0.0, 2.6), cfg)  # fmt: skip
+    assert far.votes.counts[1].sum() == 0 and far.votes.counts[0].sum() > 0
+
+
+def test_a_hit_just_behind_a_wall_seen_at_grazing_incidence_is_no_hole() -> None:
+    # at 75° incidence a wall plane 5 cm off puts the depth 0.19 m behind it along the ray, more than the
+    # 0.15 m margin: behind is measured across the plane, so it does not vote hole; 0.3 m behind does
+    cfg = defaults()
+    a = np.radians(75.0)
+    ray = np.array([[np.sin(a), np.cos(a), 0.0]])  # unit length, 75° from the wall's normal
+    t = 1.0 / np.cos(a)
+    votes = []
+    for behind_m in (0.05, 0.3):
+        face = wall_face(1.0, (-5.0, 5.0))
+        depth = np.array([t + behind_m / np.cos(a)])
+        cast_votes(face, ray, np.ones(1), np.array([0.0, 0.0, 1.2]), depth, np.full(1, np.inf),
+                   np.full(1, np.inf), (0.0, 2.6), cfg)  # fmt: skip
+        votes.append(face.votes.counts[:2].sum(axis=(1, 2)))
+    assert votes[0].tolist() == [0, 0] and votes[1].tolist() == [0, 1]
