@@ -55,6 +55,12 @@ CONFIG: dict[str, Param] = {
     "split_gap_m": Param(
         0.5, "a gap this wide along a patch splits it into two patches (m)", bounds=POSITIVE
     ),
+    "jamb_min_width_m": Param(
+        0.08,
+        "narrowest piece of a split patch kept as a door jamb: beside a gap of door width (`split_gap_m` to"
+        " `bridge_gap_m`) that the frame sees through (m)",
+        bounds=NON_NEGATIVE,
+    ),
     "vertical_tol_deg": Param(
         3.0,
         "patches whose fitted normal is further from horizontal are rejected",

@@ -107,20 +107,64 @@ def extract_patches(
             break
     nearest = np.argmax(cos, axis=1)
     near = cos[np.arange(len(phi)), nearest] > np.cos(window)
+    seen = fp.points_cam.reshape(-1, 3)
+    seen_g = seen[np.isfinite(seen).all(axis=1)].astype(np.float64) @ R_world_cam.T
     patches: list[Patch] = []
     for k, az in enumerate(peak_phi + camera_heading(R_world_cam)):
         idx = np.flatnonzero(near & (nearest == k))
         if len(idx) < min_pts:
             continue
         patches += _offset_clusters(
-            P_c[idx], P_g[idx], az, R_world_cam, config, masked, min_pts, fp.depth_step_m, counts
+            P_c[idx], P_g[idx], seen_g, az, R_world_cam, config, masked, min_pts, fp.depth_step_m, counts
         )
     return patches
+
+
+def _sees_through(
+    seen_g: np.ndarray, n: np.ndarray, offset: float, gap: tuple[float, float], z: tuple[float, float],
+    config: dict, min_pts: int,
+) -> bool:  # fmt: skip
+    """Whether the frame sees through the plane x·n = offset (gravity-aligned camera frame) between
+    s = gap[0] and gap[1] along it and heights z: at least `min_pts` samples, and most of those whose ray
+    crosses the plane there, lie behind it by more than `opening_margin_m` (an open door, the floor of
+    the next room)."""
+    dn = seen_g @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = offset / dn  # the ray of each sample crosses the plane at k·p
+    cross = seen_g * k[:, None]
+    along = cross @ np.array([-n[1], n[0], 0.0])
+    hit = (k > 0) & (along > gap[0]) & (along < gap[1]) & (cross[:, 2] > z[0]) & (cross[:, 2] < z[1])
+    through = hit & ((dn - offset) * np.sign(offset) > config["opening_margin_m"])
+    return int(through.sum()) >= max(min_pts, 0.5 * hit.sum())
+
+
+def _jambs(
+    s_groups: list[np.ndarray], z_groups: list[np.ndarray], seen_g: np.ndarray, n: np.ndarray,
+    offset: float, min_w: float, config: dict, min_pts: int,
+) -> list[bool]:  # fmt: skip
+    """Per piece of a split patch (in order along it), whether it is a door jamb: narrower than `min_w`
+    but beside a gap of door width (`split_gap_m` to `bridge_gap_m`) to the next piece of the same plane
+    that the frame sees through (_sees_through). A door's gap splits the wall beside it into jambs too
+    narrow to be patches when the lintel above it is out of view (docs/floorplan.md, step 6)."""
+    narrow = [np.ptp(s) < min_w for s in s_groups]
+    jamb = [False] * len(s_groups)
+    for k in range(len(s_groups) - 1):
+        if not (narrow[k] or narrow[k + 1]):
+            continue
+        gap = (s_groups[k].max(), s_groups[k + 1].min())
+        if not config["split_gap_m"] < gap[1] - gap[0] <= config["bridge_gap_m"]:
+            continue
+        zz = np.concatenate([z_groups[k], z_groups[k + 1]])
+        if _sees_through(seen_g, n, offset, gap, (zz.min(), zz.max()), config, min_pts):
+            jamb[k] |= narrow[k]
+            jamb[k + 1] |= narrow[k + 1]
+    return jamb
 
 
 def _offset_clusters(
     P_c: np.ndarray,
     P_g: np.ndarray,
+    seen_g: np.ndarray,
     az: float,
     R: np.ndarray,
     config: dict,
@@ -129,7 +173,8 @@ def _offset_clusters(
     depth_step_m: float,
     counts: Counter[str] | None,
 ) -> list[Patch]:
-    """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece."""
+    """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece (door
+    jambs with the narrower `jamb_min_width_m`); `seen_g`: all of the frame's valid samples."""
     n_bar = np.array([np.cos(az), np.sin(az), 0.0])
     d = P_g @ n_bar
     step = config["offset_bin_m"]
@@ -147,13 +192,27 @@ def _offset_clusters(
             if settled:
                 break
         members = np.flatnonzero(np.abs(d - centre) < 2 * inlier)
-        for group in _split_by_gaps(P_g[members] @ u, config["split_gap_m"]):
+        s = P_g[members] @ u
+        groups = _split_by_gaps(s, config["split_gap_m"])
+        z = P_g[members, 2]
+        jambs = _jambs(
+            [s[g] for g in groups], [z[g] for g in groups], seen_g, n_bar, centre, min_width(config, masked),
+            config, min_pts,
+        )  # fmt: skip
+        for group, jamb in zip(groups, jambs, strict=True):
             patch = _fit_patch(
-                P_c[members[group]], P_g[members[group]], R, config, masked, min_pts, depth_step_m, counts
-            )
+                P_c[members[group]], P_g[members[group]], R, config, masked, min_pts, depth_step_m, counts,
+                jamb,
+            )  # fmt: skip
             if patch is not None:
                 out.append(patch)
     return out
+
+
+def min_width(config: dict, masked: bool) -> float:
+    """Narrowest patch along the wall: `mask_min_width_m` when a wall mask selects the pixels, else
+    `min_patch_width_m`."""
+    return config["mask_min_width_m"] if masked else config["min_patch_width_m"]
 
 
 def _fit_patch(
@@ -165,10 +224,11 @@ def _fit_patch(
     min_pts: int,
     depth_step_m: float,
     counts: Counter[str] | None,
+    jamb: bool = False,
 ) -> Patch | None:
-    """Least-squares plane with one inlier pass; None when it is too small, degenerate, too narrow or not
-    vertical. σ² is the residual variance plus the depth quantization variance at the patch's depths
-    (`depth_step_m`, `depth_step_per_m2`), floored at `fit_sigma_floor_m`."""
+    """Least-squares plane with one inlier pass; None when it is too small, degenerate, too narrow (a door
+    jamb: under `jamb_min_width_m`) or not vertical. σ² is the residual variance plus the depth quantization
+    variance at the patch's depths (`depth_step_m`, `depth_step_per_m2`), floored at `fit_sigma_floor_m`."""
     if len(P_c) < min_pts:
         return None
     try:
@@ -188,7 +248,7 @@ def _fit_patch(
         return None
     u = np.array([-n_w[1], n_w[0], 0.0]) / np.hypot(n_w[0], n_w[1])
     (s0, z0), (s1, z1) = np.percentile(np.column_stack([P_g @ u, P_g[:, 2]]), [2, 98], axis=0)
-    min_w = config["mask_min_width_m"] if masked else config["min_patch_width_m"]
+    min_w = config["jamb_min_width_m"] if jamb else min_width(config, masked)
     min_h = config["mask_min_height_m"] if masked else config["min_patch_height_m"]
     if s1 - s0 < min_w or z1 - z0 < min_h:
         return None

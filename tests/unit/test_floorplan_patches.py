@@ -114,3 +114,41 @@ def test_fit_plane_moments_equals_fit_plane_far_from_the_origin() -> None:
         assert np.allclose(a.n, b.n, atol=1e-12) and a.d == pytest.approx(b.d, abs=1e-12)
         assert a.sigma == pytest.approx(b.sigma, rel=1e-9)
         assert np.allclose(a.cov, b.cov, rtol=1e-6, atol=1e-14)
+
+
+def door_view(gap_depth: float, gap_m: float = 0.65, jamb_m: float = 0.13) -> np.ndarray:
+    """Depth from 1.2 m high, 2 m in front of the wall y = 2, of a door `gap_m` wide (x = ±gap_m/2, up to the
+    top of the view: its lintel out of sight) between two jambs `jamb_m` wide; through the gap the depth
+    is `gap_depth`, beside the jambs nothing valid."""
+    x = (np.arange(CAMERA.width) - CAMERA.cx) / CAMERA.fx * 2.0  # wall x of each column
+    row = np.where(np.abs(x) < gap_m / 2, gap_depth, 0.0)
+    row = np.where((np.abs(x) >= gap_m / 2) & (np.abs(x) < gap_m / 2 + jamb_m), 2.0, row)
+    return np.tile(row, (CAMERA.height, 1)).astype(np.float32)
+
+
+def jamb_patches(depth: np.ndarray) -> list:
+    """The frame's patches on the wall y = 2 (the plane of the jambs), geometry only."""
+    T = make_T(R_LOOK_Y, [0.0, 0.0, 1.2])
+    cfg = defaults(sample_width=CAMERA.width)  # every pixel: 0.76 cm at 2 m, the jamb's edges cost little
+    patches = extract_patches(frame_points(depth, CAMERA, T[:3, :3], cfg), T[:3, :3], cfg, masked=False)
+    return [p for p in patches if abs(p.points_grav[:, 1].mean() - 2.0) < 0.05]
+
+
+def test_the_narrow_jambs_of_a_door_seen_through_are_patches() -> None:
+    # 13 cm jambs (the normals lose 1 cm of wall at the outer edge, 2 cm at the depth jump: 10 cm of wall
+    # samples each, under min_patch_width_m) beside a 0.65 m gap showing the closet's back wall 1.5 m
+    # behind: both kept
+    patches = jamb_patches(door_view(3.5))
+    widths = [np.ptp(p.points_grav[:, 0]) for p in patches]
+    xs = sorted(p.points_grav[:, 0].mean() for p in patches)
+    assert len(patches) == 2 and xs[0] < -0.325 < 0.325 < xs[1]
+    assert all(0.08 < w < 0.11 for w in widths)
+
+
+@pytest.mark.parametrize(
+    "gap_depth, gap_m",
+    [(1.5, 0.65), (0.0, 0.65), (3.5, 1.6)],
+    ids=["occluder-in-the-gap", "nothing-seen-in-the-gap", "gap-wider-than-a-door"],
+)
+def test_narrow_pieces_without_a_see_through_door_gap_are_dropped(gap_depth: float, gap_m: float) -> None:
+    assert jamb_patches(door_view(gap_depth, gap_m)) == []
