@@ -97,8 +97,10 @@ class FloorplanBuilder:
             grid = frame.depth[::s, ::s]
             near = nearest_around(grid).ravel()
             depth = grid.ravel()
-            invalid = ~(np.isfinite(depth) & (depth > 0))
-            first = first_wall_hit(self.map.faces.values(), rays_w, T[:3, 3], invalid)
+            maybe_glass = ~(np.isfinite(depth) & (depth > 0)) & (near > 0)  # invalid, in the sensor's view
+            first = first_wall_hit(
+                self.map.faces.values(), rays_w, T[:3, 3], maybe_glass, self.config["max_depth_m"]
+            )
             for face in seen.values():
                 cast_votes(
                     face, rays_w, ray_norm, T[:3, 3], depth, near, first, self._z_bounds(face), self.config

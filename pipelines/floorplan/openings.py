@@ -173,24 +173,31 @@ def cast_votes(
 
 
 def first_wall_hit(
-    faces: Iterable[WallFace], rays_w: np.ndarray, centre: np.ndarray, rows: np.ndarray
+    faces: Iterable[WallFace], rays_w: np.ndarray, centre: np.ndarray, rows: np.ndarray, max_depth_m: float
 ) -> np.ndarray:
     """Per ray (world directions of z = 1 camera rays), the depth at which it first crosses a known wall
-    face inside the face's seen extent, for the rays selected by `rows` (inf elsewhere and where it
-    crosses none). Invalid depth behind a wall that stands in front of a plane is that wall, too close
-    to the sensor or seen at grazing incidence, not glass in the plane."""
+    face inside the face's seen extent within `max_depth_m`, for the rays selected by `rows` (inf
+    elsewhere and where it crosses none). Invalid depth behind a wall that stands in front of a plane is
+    that wall, too close to the sensor or seen at grazing incidence, not glass in the plane."""
     out = np.full(len(rays_w), np.inf)
     r = rays_w[rows]
-    best = np.full(len(r), np.inf)
-    for f in faces:
-        denom = r @ f.normal
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (f.mean[2] - f.normal @ centre) / denom
-        x = centre + t[:, None] * r
-        s = f.along(x)
-        hit = (t > 0) & (s > f.s_range[0]) & (s < f.s_range[1])
-        hit &= (x[:, 2] > f.z_range[0]) & (x[:, 2] < f.z_range[1])
-        best = np.where(hit & (t < best), t, best)
+    reach = np.linalg.norm(r, axis=1).max(initial=0.0) * max_depth_m  # no ray is followed further
+    near = [f for f in faces if np.hypot(*(f.anchor - centre[:2])) - np.abs(f.s_range).max() <= reach]
+    if not len(r) or not near:
+        return out
+    n = np.array([f.normal for f in near])  # (F, 3)
+    d = np.array([f.mean[2] for f in near])
+    u = n[:, [1, 0]] * np.array([-1.0, 1.0])  # along each face, e_z × n
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    s_range, z_range = np.array([f.s_range for f in near]), np.array([f.z_range for f in near])
+    denom = r @ n.T  # (R, F)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (d - n @ centre) / denom
+    x = centre + t[..., None] * r[:, None, :]
+    s = np.einsum("rfk,fk->rf", x[..., :2] - np.array([f.anchor for f in near]), u)
+    hit = (t > 0) & (s > s_range[:, 0]) & (s < s_range[:, 1])
+    hit &= (x[..., 2] > z_range[:, 0]) & (x[..., 2] < z_range[:, 1])
+    best = np.where(hit, t, np.inf).min(axis=1)
     out[rows] = best
     return out
 

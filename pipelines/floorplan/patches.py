@@ -14,7 +14,9 @@ that are not vertical, too small or too narrow/low to be walls are rejected; so 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -107,8 +109,13 @@ def extract_patches(
             break
     nearest = np.argmax(cos, axis=1)
     near = cos[np.arange(len(phi)), nearest] > np.cos(window)
-    seen = fp.points_cam.reshape(-1, 3)
-    seen_g = seen[np.isfinite(seen).all(axis=1)].astype(np.float64) @ R_world_cam.T
+
+    @cache
+    def seen_g() -> np.ndarray:
+        """All of the frame's valid samples in the gravity-aligned camera frame (built for a jamb's gap)."""
+        p = fp.points_cam.reshape(-1, 3)
+        return p[np.isfinite(p).all(axis=1)].astype(np.float64) @ R_world_cam.T
+
     patches: list[Patch] = []
     for k, az in enumerate(peak_phi + camera_heading(R_world_cam)):
         idx = np.flatnonzero(near & (nearest == k))
@@ -121,17 +128,18 @@ def extract_patches(
 
 
 def _sees_through(
-    seen_g: np.ndarray, n: np.ndarray, offset: float, gap: tuple[float, float], z: tuple[float, float],
-    config: dict, min_pts: int,
+    seen_g: Callable[[], np.ndarray], n: np.ndarray, offset: float, gap: tuple[float, float],
+    z: tuple[float, float], config: dict, min_pts: int,
 ) -> bool:  # fmt: skip
     """Whether the frame sees through the plane x·n = offset (gravity-aligned camera frame) between
     s = gap[0] and gap[1] along it and heights z: at least `min_pts` samples, and most of those whose ray
     crosses the plane there, lie behind it by more than `opening_margin_m` (an open door, the floor of
     the next room)."""
-    dn = seen_g @ n
+    P = seen_g()
+    dn = P @ n
     with np.errstate(divide="ignore", invalid="ignore"):
         k = offset / dn  # the ray of each sample crosses the plane at k·p
-    cross = seen_g * k[:, None]
+    cross = P * k[:, None]
     along = cross @ np.array([-n[1], n[0], 0.0])
     hit = (k > 0) & (along > gap[0]) & (along < gap[1]) & (cross[:, 2] > z[0]) & (cross[:, 2] < z[1])
     through = hit & ((dn - offset) * np.sign(offset) > config["opening_margin_m"])
@@ -139,7 +147,7 @@ def _sees_through(
 
 
 def _jambs(
-    s_groups: list[np.ndarray], z_groups: list[np.ndarray], seen_g: np.ndarray, n: np.ndarray,
+    s_groups: list[np.ndarray], z_groups: list[np.ndarray], seen_g: Callable[[], np.ndarray], n: np.ndarray,
     offset: float, min_w: float, config: dict, min_pts: int,
 ) -> list[bool]:  # fmt: skip
     """Per piece of a split patch (in order along it), whether it is a door jamb: narrower than `min_w`
@@ -164,7 +172,7 @@ def _jambs(
 def _offset_clusters(
     P_c: np.ndarray,
     P_g: np.ndarray,
-    seen_g: np.ndarray,
+    seen_g: Callable[[], np.ndarray],
     az: float,
     R: np.ndarray,
     config: dict,
@@ -174,7 +182,7 @@ def _offset_clusters(
     counts: Counter[str] | None,
 ) -> list[Patch]:
     """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece (door
-    jambs with the narrower `jamb_min_width_m`); `seen_g`: all of the frame's valid samples."""
+    jambs with the narrower `jamb_min_width_m`); `seen_g()`: all of the frame's valid samples."""
     n_bar = np.array([np.cos(az), np.sin(az), 0.0])
     d = P_g @ n_bar
     step = config["offset_bin_m"]

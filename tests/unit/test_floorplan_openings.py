@@ -216,7 +216,7 @@ def test_invalid_depth_behind_a_known_wall_in_front_is_that_wall_not_glass() -> 
     depth = np.full((CAMERA.height, CAMERA.width), 1.5, np.float32)
     depth[:, : CAMERA.width // 2] = 0.0  # the near wall's half of the view (x < 0)
     depth = depth.ravel()
-    first = first_wall_hit([far, near_wall], rays_w, centre, depth == 0)
+    first = first_wall_hit([far, near_wall], rays_w, centre, depth == 0, cfg["max_depth_m"])
     assert np.allclose(first[depth == 0], 0.15, atol=1e-6) and np.isinf(first[depth > 0]).all()
     cast_votes(far, rays_w, np.linalg.norm(rays, axis=1), centre, depth,
                np.full(depth.shape, np.inf), first, (0.0, 2.6), cfg)  # fmt: skip
