@@ -2,8 +2,9 @@
 
 Every sample ray of a frame that meets a face's plane inside its known extent votes in the face's (s, z)
 grid: *surface* when the measured depth is at the plane, *hole* when it lies more than
-`opening_margin_m` behind it (an open door, the next room) or is invalid while the plane is in range and
-seen at a moderate incidence (glass, outside) and every valid depth around it lies behind the plane too (a
+`opening_margin_m` behind it across the plane (an open door, the next room) or is invalid while the plane is
+in range and seen at a moderate incidence (glass, outside), no known wall crosses the ray in front of the
+plane (`first_wall_hit`), and every valid depth around it lies behind the plane too (a
 dropout next to valid depth at or in front of the plane is the sensor failing on a dark or shiny wall or
 an occluder, not a hole; invalid depth in the image's never-valid border is outside the sensor's field of
 view); a depth in front (an occluder) does not vote. At the end, cells with enough votes and a large hole

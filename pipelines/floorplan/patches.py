@@ -2,13 +2,14 @@
 
 The wall candidates of a frame are clustered in (φ, d): first by azimuth, on a circular histogram of the
 per-point normals (a wall facing ±180° is one cluster), then, with the cluster's mean normal, by
-offset (parallel walls), then split where a gap opens along the wall. Each cluster is refitted as a plane
-in the camera frame; its Gaussian is the covariance of that least-squares fit (σ²(JᵀJ)⁻¹, shrinking with
-the number of points), not the spread of the point normals. Its noise σ² adds the depth sensor's
-quantization variance at the patch's range to the residual variance (floored at `fit_sigma_floor_m`), so
-a patch whose points all read one quantized depth still gets a positive definite covariance. Patches
-that are not vertical, too small or too narrow/low to be walls are rejected; so are degenerate ones
-(coincident or collinear points), counted as `degenerate_patches`.
+offset (parallel walls), then split where a gap opens along the wall (a piece too narrow to be a wall is
+kept when it is a door jamb: it borders a door-wide gap to the next piece that the frame sees through).
+Each cluster is refitted as a plane in the camera frame; its Gaussian is the covariance of that
+least-squares fit (σ²(JᵀJ)⁻¹, shrinking with the number of points), not the spread of the point normals.
+Its noise σ² adds the depth sensor's quantization variance at the patch's range to the residual variance
+(floored at `fit_sigma_floor_m`), so a patch whose points all read one quantized depth still gets a
+positive definite covariance. Patches that are not vertical, too small or too narrow/low to be walls are
+rejected; so are degenerate ones (coincident or collinear points), counted as `degenerate_patches`.
 """
 
 from __future__ import annotations
@@ -154,7 +155,7 @@ def _jambs(
     but beside a gap of door width (`split_gap_m` to `bridge_gap_m`) to the next piece of the same plane
     that the frame sees through (_sees_through). A door's gap splits the wall beside it into jambs too
     narrow to be patches when the lintel above it is out of view (docs/floorplan.md, step 6)."""
-    narrow = [np.ptp(s) < min_w for s in s_groups]
+    narrow = [np.ptp(np.percentile(s, [2, 98])) < min_w for s in s_groups]  # the width _fit_patch measures
     jamb = [False] * len(s_groups)
     for k in range(len(s_groups) - 1):
         if not (narrow[k] or narrow[k + 1]):
@@ -204,7 +205,7 @@ def _offset_clusters(
         groups = _split_by_gaps(s, config["split_gap_m"])
         z = P_g[members, 2]
         jambs = _jambs(
-            [s[g] for g in groups], [z[g] for g in groups], seen_g, n_bar, centre, min_width(config, masked),
+            [s[g] for g in groups], [z[g] for g in groups], seen_g, n_bar, centre, _min_width(config, masked),
             config, min_pts,
         )  # fmt: skip
         for group, jamb in zip(groups, jambs, strict=True):
@@ -217,7 +218,7 @@ def _offset_clusters(
     return out
 
 
-def min_width(config: dict, masked: bool) -> float:
+def _min_width(config: dict, masked: bool) -> float:
     """Narrowest patch along the wall: `mask_min_width_m` when a wall mask selects the pixels, else
     `min_patch_width_m`."""
     return config["mask_min_width_m"] if masked else config["min_patch_width_m"]
@@ -256,7 +257,7 @@ def _fit_patch(
         return None
     u = np.array([-n_w[1], n_w[0], 0.0]) / np.hypot(n_w[0], n_w[1])
     (s0, z0), (s1, z1) = np.percentile(np.column_stack([P_g @ u, P_g[:, 2]]), [2, 98], axis=0)
-    min_w = config["jamb_min_width_m"] if jamb else min_width(config, masked)
+    min_w = config["jamb_min_width_m"] if jamb else _min_width(config, masked)
     min_h = config["mask_min_height_m"] if masked else config["min_patch_height_m"]
     if s1 - s0 < min_w or z1 - z0 < min_h:
         return None

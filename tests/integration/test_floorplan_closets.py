@@ -41,7 +41,7 @@ def matched(rows: list[dict], element: str, truth: int) -> bool:
 def test_closets_are_rooms_and_closet_door_2_is_a_door(matches: tuple[dict, list[dict]]) -> None:
     # measured (160×120, 300 frames, amcl-like): walls F1@0.5 1.0, rooms F1 1.0 (both closets), doors 0.889
     # (4 of 5, no false door; closet door 2 a door), windows 0.667 (the window found; closet door 1 the one
-    # false window, see below); the jamb rule keeps 37 jamb patches, most of them closet door 1's
+    # false window, see below); the jamb rule keeps 39 jamb patches, most of them closet door 1's
     report, rows = matches
     assert all(matched(rows, "room", k) for k in CLOSET_ROOMS)
     assert matched(rows, "door", CLOSET_DOORS[1])
