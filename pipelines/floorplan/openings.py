@@ -2,8 +2,9 @@
 
 Every sample ray of a frame that meets a face's plane inside its known extent votes in the face's (s, z)
 grid: *surface* when the measured depth is at the plane, *hole* when it lies more than
-`opening_margin_m` behind it (an open door, the next room) or is invalid while the plane is in range and
-seen at a moderate incidence (glass, outside) and every valid depth around it lies behind the plane too (a
+`opening_margin_m` behind it across the plane (an open door, the next room) or is invalid while the plane is
+in range and seen at a moderate incidence (glass, outside), no known wall crosses the ray in front of the
+plane (`first_wall_hit`), and every valid depth around it lies behind the plane too (a
 dropout next to valid depth at or in front of the plane is the sensor failing on a dark or shiny wall or
 an occluder, not a hole; invalid depth in the image's never-valid border is outside the sensor's field of
 view); a depth in front (an occluder) does not vote. At the end, cells with enough votes and a large hole
@@ -14,6 +15,7 @@ uncertainty and free space was seen through it at floor level, else a window (`c
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
@@ -125,6 +127,7 @@ def cast_votes(
     centre: np.ndarray,
     depth: np.ndarray,
     near: np.ndarray,
+    first_hit: np.ndarray,
     z_bounds: tuple[float, float],
     config: dict,
 ) -> None:
@@ -158,15 +161,46 @@ def cast_votes(
     band = config["level_band_m"]
     level = (z_seen < z_bounds[0] + band) | (z_seen > z_bounds[1] - band)
     surface = valid & (np.abs(D - tt) < margin) & ~level
-    behind = valid & (D - tt > margin)
+    behind = valid & ((D - tt) * -denom[idx] > margin)
     glass = (
         ~valid
         & (cos_inc[idx] > np.cos(np.radians(config["opening_max_incidence_deg"])))
         & (near[idx] > tt + margin)
+        & (first_hit[idx] > tt - margin)
     )
     vote = surface | behind | glass
     floor_seen = behind & (z_seen < z_bounds[0] + config["door_free_height_m"])
     face.votes.add(s[vote], x[vote, 2], (behind | glass)[vote], floor_seen[vote])
+
+
+def first_wall_hit(
+    faces: Iterable[WallFace], rays_w: np.ndarray, centre: np.ndarray, rows: np.ndarray, max_depth_m: float
+) -> np.ndarray:
+    """Per ray (world directions of z = 1 camera rays), the depth at which it first crosses a known wall
+    face inside the face's seen extent within `max_depth_m`, for the rays selected by `rows` (inf
+    elsewhere and where it crosses none). Invalid depth behind a wall that stands in front of a plane is
+    that wall, too close to the sensor or seen at grazing incidence, not glass in the plane."""
+    out = np.full(len(rays_w), np.inf)
+    r = rays_w[rows]
+    reach = np.linalg.norm(r, axis=1).max(initial=0.0) * max_depth_m  # no ray is followed further
+    near = [f for f in faces if np.hypot(*(f.anchor - centre[:2])) - np.abs(f.s_range).max() <= reach]
+    if not len(r) or not near:
+        return out
+    n = np.array([f.normal for f in near])  # (F, 3)
+    d = np.array([f.mean[2] for f in near])
+    u = n[:, [1, 0]] * np.array([-1.0, 1.0])  # along each face, e_z × n
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    s_range, z_range = np.array([f.s_range for f in near]), np.array([f.z_range for f in near])
+    denom = r @ n.T  # (R, F)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (d - n @ centre) / denom
+    x = centre + t[..., None] * r[:, None, :]
+    s = np.einsum("rfk,fk->rf", x[..., :2] - np.array([f.anchor for f in near]), u)
+    hit = (t > 0) & (s > s_range[:, 0]) & (s < s_range[:, 1])
+    hit &= (x[..., 2] > z_range[:, 0]) & (x[..., 2] < z_range[:, 1])
+    best = np.where(hit, t, np.inf).min(axis=1)
+    out[rows] = best
+    return out
 
 
 _STOP_SURFACE_SHARE = 0.25  # an opening grows over a line of cells unless this share of it is wall surface
