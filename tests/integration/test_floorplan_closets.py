@@ -39,9 +39,8 @@ def matched(rows: list[dict], element: str, truth: int) -> bool:
 
 
 def test_closets_are_rooms_and_closet_door_2_is_a_door(matches: tuple[dict, list[dict]]) -> None:
-    # measured (160×120, 300 frames, amcl-like): walls F1@0.5 1.0, rooms F1 1.0 (both closets), doors 0.889
-    # (4 of 5, no false door; closet door 2 a door), windows 0.667 (the window found; closet door 1 the one
-    # false window, see below); the jamb rule keeps 39 jamb patches, most of them closet door 1's
+    # measured (160×120, 300 frames, amcl-like; the planner gives the closets no viewpoint): walls F1@0.5
+    # 0.973, rooms F1 1.0 (both closets), doors 1.0 (both closet doors doors), windows 1.0
     report, rows = matches
     assert all(matched(rows, "room", k) for k in CLOSET_ROOMS)
     assert matched(rows, "door", CLOSET_DOORS[1])
@@ -51,12 +50,8 @@ def test_closets_are_rooms_and_closet_door_2_is_a_door(matches: tuple[dict, list
     assert report["windows"]["f1_50"] >= 0.5
 
 
-@pytest.mark.xfail(
-    reason="closet door 1 (y = 4) comes out as a window from 0.45 m: seen from the living room at 60–65°"
-    " through the doorway, its west jamb's reveal lies within opening_margin_m (along the ray) of the face,"
-    " which the early frames placed 8 cm into the wall, and votes wall surface over the door's lowest"
-    " 0.25–0.45 m, which stops its bottom above the floor (docs/floorplan.md, step 6)",
-    strict=True,
-)
 def test_a_closet_door_seen_at_an_angle_is_a_door(matches: tuple[dict, list[dict]]) -> None:
+    """Closet door 1 (y = 4) is seen from the living room at 60–65° through the doorway; its west jamb's
+    reveal used to vote wall surface over the door's lowest 0.25–0.45 m and make it a window from 0.45 m
+    (docs/floorplan.md, step 6) on the render whose path drove into the closet doorway."""
     assert matched(matches[1], "door", CLOSET_DOORS[0])

@@ -16,7 +16,7 @@ from eval.floorplan import CONFIG, load_ground_truth, score
 from pipelines.io.config import resolve_config
 from pipelines.synth import synth_stage
 from pipelines.synth.layout import Layout
-from pipelines.synth.procedural import _Furnisher
+from pipelines.synth.procedural import Furnisher
 from pipelines.synth.render import raycasting_scene
 from pipelines.synth.scene import STUFF_FLOOR, STUFF_WALL, build_scene
 from pipelines.synth.synth_config import PRESETS, SPEC
@@ -121,7 +121,7 @@ def test_robot_skips_the_garage_and_the_closet(layout_file: Path) -> None:
     assert inside == {1: True, 2: True, GARAGE: False, CLOSET: False}
     # the furnisher places nothing where the robot cannot see it from inside, and does not fail
     rooms = tuple(r if r.id < GARAGE else replace(r, category="office") for r in layout.rooms)
-    placed = _Furnisher(Layout("f", rooms, layout.walls), cfg, np.random.default_rng(0)).furnish()
+    placed = Furnisher(Layout("f", rooms, layout.walls), cfg, np.random.default_rng(0)).furnish()
     assert placed and {o.room for o in placed} <= {1, 2}
 
 
