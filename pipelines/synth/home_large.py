@@ -21,7 +21,7 @@ import numpy as np
 
 from pipelines.synth.home_plan import Plan, compose_plan
 from pipelines.synth.layout import Layout, Opening, Room, Wall
-from pipelines.synth.procedural import Furnisher, boundary_edges
+from pipelines.synth.procedural import Furnisher, boundary_edges, edge_wall
 
 _MARGIN = 0.2  # doors and windows keep this far from wall ends (m), but closet doors (jambs)
 _JAMB = (0.08, 0.2)
@@ -190,17 +190,7 @@ def _walls(plan: Plan, height: float, config: dict, rng: np.random.Generator) ->
         for kind, along, z in sorted(ops.on.get(k, []), key=lambda o: o[1]):
             openings.append(Opening(next_opening, kind, along, (round(z[0], 4), round(z[1], 4))))
             next_opening += 1
-        walls.append(
-            Wall(
-                k + 1,
-                tuple(np.round(a, 4).tolist()),
-                tuple(np.round(b, 4).tolist()),
-                round(thickness[k], 4),
-                height,
-                tuple(openings),
-                tuple(sorted(r + 1 for r in (ci, nb) if r is not None)),
-            )
-        )
+        walls.append(edge_wall(k, a, b, ci, nb, thickness[k], height, openings))
     return tuple(walls)
 
 

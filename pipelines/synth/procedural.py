@@ -226,6 +226,29 @@ def boundary_edges(cells: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray
     return out
 
 
+def edge_wall(
+    k: int,
+    a: np.ndarray,
+    b: np.ndarray,
+    cell: int,
+    neighbour: int | None,
+    thickness: float,
+    height: float,
+    openings: list[Opening],
+) -> Wall:
+    """The wall of boundary edge k (a → b, between cells `cell` and `neighbour`, None outside); wall ids
+    are k + 1 and room ids cell index + 1."""
+    return Wall(
+        k + 1,
+        tuple(np.round(a, 4).tolist()),
+        tuple(np.round(b, 4).tolist()),
+        round(float(thickness), 4),
+        height,
+        tuple(openings),
+        (cell + 1,) if neighbour is None else (cell + 1, neighbour + 1),
+    )
+
+
 def _walls(
     cells: list[np.ndarray], height: float, config: dict, rng: np.random.Generator, start: int
 ) -> tuple:
@@ -269,17 +292,7 @@ def _walls(
             c = rng.uniform(_END_MARGIN + width / 2, length - _END_MARGIN - width / 2)
             ops.append(Opening(next_opening, kind, (round(c - width / 2, 4), round(c + width / 2, 4)), z))
             next_opening += 1
-        walls.append(
-            Wall(
-                k + 1,
-                tuple(np.round(a, 4).tolist()),
-                tuple(np.round(b, 4).tolist()),
-                round(thickness[k], 4),
-                height,
-                tuple(ops),
-                (ci + 1,) if nb is None else (ci + 1, nb + 1),  # room ids are cell index + 1
-            )
-        )
+        walls.append(edge_wall(k, a, b, ci, nb, thickness[k], height, ops))
     return tuple(walls)
 
 
