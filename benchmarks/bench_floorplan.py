@@ -324,6 +324,9 @@ def run() -> dict:
         for r in large
     }
     result["invariance"] = _invariance(large, moved)
+    # 2. ablations on drifting poses (and amcl-like for reference), on both suites
+    result["ablations"] = _ablations(work, PRESETS)
+    result["realistic_ablations"] = _ablations(work, LARGE_PRESETS)
     # 3. speed at 640×480: the frame loop against the decode floor, with the per-step breakdown
     scan = _synth(work / "speed-640", "home3", 0, "amcl-like", SPEED_FRAMES, 640, 480)
     decode = _child("decode", str(scan))

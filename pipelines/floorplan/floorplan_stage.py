@@ -92,7 +92,7 @@ class FloorplanBuilder:
         if seen:
             s = stride_for(self.camera, self.config)
             rays = grid_rays(self.camera, s).reshape(-1, 3)
-            rays_w = rays @ R.T.astype(np.float32)
+            rays_w = rays @ R.T  # float64: float32 world rays round differently in a turned world
             ray_norm = np.linalg.norm(rays, axis=1)  # rotation-invariant; the same for every face
             grid = frame.depth[::s, ::s]
             near = nearest_around(grid).ravel()
