@@ -262,7 +262,7 @@ def _ablations(work: Path, presets: tuple[str, ...]) -> dict:
                 scan = _synth(work / f"{preset}-0-{poses}", preset, 0, poses, FRAMES)
                 out = work / f"out-{preset}-0-{poses}-{name}"
                 _child("floorplan", str(scan), str(out), *sets)
-                f1.append(_evaluate(out, scan)["walls"]["f1_50"])
+                f1.append(_evaluate(out, scan)["walls"]["f1_50"] or 0.0)  # None: no wall predicted
             abl[f"{poses}.{name}.walls_f1_50"] = float(np.mean(f1))
     abl["drifting.sigma_fp_beats_both"] = bool(
         abl["drifting.sigma-fp.walls_f1_50"]
