@@ -229,13 +229,10 @@ class WallMap:
         """Faces indexed in the neighbouring azimuth bins (wrapping around) and within `_INDEX_REACH` cells
         of the segment a → b (xy): every face within that many cells of it, wherever the cell borders lie."""
         i = self._azimuth_bin(phi)
-        ids: set[int] = set()
-        near = range(-_INDEX_REACH, _INDEX_REACH + 1)
-        for cx, cy in self._cells(a, b):
-            for di in (-1, 0, 1):
-                for dx in near:
-                    for dy in near:
-                        ids |= self.index.get(((i + di) % self.n_phi, cx + dx, cy + dy), set())
+        reach = range(-_INDEX_REACH, _INDEX_REACH + 1)
+        cells = {(cx + dx, cy + dy) for cx, cy in self._cells(a, b) for dx in reach for dy in reach}
+        bins = {(i + di) % self.n_phi for di in (-1, 0, 1)}
+        ids = set().union(*(self.index.get((k, cx, cy), ()) for k in bins for cx, cy in cells))
         return [self.faces[k] for k in sorted(ids)]
 
     def _observation_candidates(self, obs: Observation) -> list[WallFace]:

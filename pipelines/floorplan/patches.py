@@ -34,6 +34,21 @@ from pipelines.floorplan.wall_points import FramePoints
 _MEAN_SHIFT_STEPS = 20  # at most this many mean-shift steps per cluster centre (they settle in a few)
 
 
+@dataclass(frozen=True)
+class _FrameFit:
+    """What every patch of one frame is fitted with: the frame's rotation, the configuration, the size
+    limits (`masked`: the mask path's), the stored depth step, the rejection counter, and `seen_g()`,
+    all of the frame's valid samples in the gravity-aligned camera frame (built only for a jamb's gap)."""
+
+    R: np.ndarray
+    config: dict
+    masked: bool
+    min_pts: int
+    depth_step_m: float
+    counts: Counter[str] | None
+    seen_g: Callable[[], np.ndarray]
+
+
 @dataclass
 class Patch:
     """A planar wall patch of one frame: the camera-frame fit and its inliers in the gravity-aligned
@@ -101,7 +116,7 @@ def extract_patches(
     # mean shift: each peak moves to the mean direction of the normals within the window until it
     # settles, so a count crossing a bin border (float rounding, a turned world) does not move a cluster
     for _ in range(_MEAN_SHIFT_STEPS):
-        mean_dir = np.stack([h_unit.T @ (cos[:, k] > np.cos(window)) for k in range(len(peak_phi))])
+        mean_dir = (cos > np.cos(window)).T.astype(float) @ h_unit
         moved = np.arctan2(mean_dir[:, 1], mean_dir[:, 0])
         settled = np.abs(wrap_angle(moved - peak_phi)).max() < 1e-9
         peak_phi = moved
@@ -117,44 +132,41 @@ def extract_patches(
         p = fp.points_cam.reshape(-1, 3)
         return p[np.isfinite(p).all(axis=1)].astype(np.float64) @ R_world_cam.T
 
+    ctx = _FrameFit(R_world_cam, config, masked, min_pts, fp.depth_step_m, counts, seen_g)
     patches: list[Patch] = []
     for k, az in enumerate(peak_phi + camera_heading(R_world_cam)):
         idx = np.flatnonzero(near & (nearest == k))
-        if len(idx) < min_pts:
-            continue
-        patches += _offset_clusters(
-            P_c[idx], P_g[idx], seen_g, az, R_world_cam, config, masked, min_pts, fp.depth_step_m, counts
-        )
+        if len(idx) >= min_pts:
+            patches += _offset_clusters(P_c[idx], P_g[idx], az, ctx)
     return patches
 
 
 def _sees_through(
-    seen_g: Callable[[], np.ndarray], n: np.ndarray, offset: float, gap: tuple[float, float],
-    z: tuple[float, float], config: dict, min_pts: int,
-) -> bool:  # fmt: skip
+    ctx: _FrameFit, n: np.ndarray, offset: float, gap: tuple[float, float], z: tuple[float, float]
+) -> bool:
     """Whether the frame sees through the plane x·n = offset (gravity-aligned camera frame) between
     s = gap[0] and gap[1] along it and heights z: at least `min_pts` samples, and most of those whose ray
     crosses the plane there, lie behind it by more than `opening_margin_m` (an open door, the floor of
     the next room)."""
-    P = seen_g()
+    P = ctx.seen_g()
     dn = P @ n
     with np.errstate(divide="ignore", invalid="ignore"):
         k = offset / dn  # the ray of each sample crosses the plane at k·p
     cross = P * k[:, None]
     along = cross @ np.array([-n[1], n[0], 0.0])
     hit = (k > 0) & (along > gap[0]) & (along < gap[1]) & (cross[:, 2] > z[0]) & (cross[:, 2] < z[1])
-    through = hit & ((dn - offset) * np.sign(offset) > config["opening_margin_m"])
-    return int(through.sum()) >= max(min_pts, 0.5 * hit.sum())
+    through = hit & ((dn - offset) * np.sign(offset) > ctx.config["opening_margin_m"])
+    return int(through.sum()) >= max(ctx.min_pts, 0.5 * hit.sum())
 
 
 def _jambs(
-    s_groups: list[np.ndarray], z_groups: list[np.ndarray], seen_g: Callable[[], np.ndarray], n: np.ndarray,
-    offset: float, min_w: float, config: dict, min_pts: int,
-) -> list[bool]:  # fmt: skip
+    s_groups: list[np.ndarray], z_groups: list[np.ndarray], n: np.ndarray, offset: float, ctx: _FrameFit
+) -> list[bool]:
     """Per piece of a split patch (in order along it), whether it is a door jamb: narrower than `min_w`
     but beside a gap of door width (`split_gap_m` to `bridge_gap_m`) to the next piece of the same plane
     that the frame sees through (_sees_through). A door's gap splits the wall beside it into jambs too
     narrow to be patches when the lintel above it is out of view (docs/floorplan.md, step 6)."""
+    config, min_w = ctx.config, _min_width(ctx.config, ctx.masked)
     narrow = [np.ptp(np.percentile(s, [2, 98])) < min_w for s in s_groups]  # the width _fit_patch measures
     jamb = [False] * len(s_groups)
     for k in range(len(s_groups) - 1):
@@ -164,33 +176,23 @@ def _jambs(
         if not config["split_gap_m"] < gap[1] - gap[0] <= config["bridge_gap_m"]:
             continue
         zz = np.concatenate([z_groups[k], z_groups[k + 1]])
-        if _sees_through(seen_g, n, offset, gap, (zz.min(), zz.max()), config, min_pts):
+        if _sees_through(ctx, n, offset, gap, (zz.min(), zz.max())):
             jamb[k] |= narrow[k]
             jamb[k + 1] |= narrow[k + 1]
     return jamb
 
 
-def _offset_clusters(
-    P_c: np.ndarray,
-    P_g: np.ndarray,
-    seen_g: Callable[[], np.ndarray],
-    az: float,
-    R: np.ndarray,
-    config: dict,
-    masked: bool,
-    min_pts: int,
-    depth_step_m: float,
-    counts: Counter[str] | None,
-) -> list[Patch]:
+def _offset_clusters(P_c: np.ndarray, P_g: np.ndarray, az: float, ctx: _FrameFit) -> list[Patch]:
     """Split one azimuth cluster by offset along its mean normal, then by gaps, and fit each piece (door
-    jambs with the narrower `jamb_min_width_m`); `seen_g()`: all of the frame's valid samples."""
+    jambs with the narrower `jamb_min_width_m`)."""
+    config = ctx.config
     n_bar = np.array([np.cos(az), np.sin(az), 0.0])
     d = P_g @ n_bar
     step = config["offset_bin_m"]
     lo = d.min()
     hist = np.bincount(((d - lo) / step).astype(int)).astype(float)
     inlier = config["inlier_m"]
-    peaks = _peaks(hist, min_pts / 4, max(int(2 * inlier / step), 1), circular=False)
+    peaks = _peaks(hist, ctx.min_pts / 4, max(int(2 * inlier / step), 1), circular=False)
     u = np.array([-n_bar[1], n_bar[0], 0.0])
     out: list[Patch] = []
     for p in peaks:
@@ -204,15 +206,9 @@ def _offset_clusters(
         s = P_g[members] @ u
         groups = _split_by_gaps(s, config["split_gap_m"])
         z = P_g[members, 2]
-        jambs = _jambs(
-            [s[g] for g in groups], [z[g] for g in groups], seen_g, n_bar, centre, _min_width(config, masked),
-            config, min_pts,
-        )  # fmt: skip
+        jambs = _jambs([s[g] for g in groups], [z[g] for g in groups], n_bar, centre, ctx)
         for group, jamb in zip(groups, jambs, strict=True):
-            patch = _fit_patch(
-                P_c[members[group]], P_g[members[group]], R, config, masked, min_pts, depth_step_m, counts,
-                jamb,
-            )  # fmt: skip
+            patch = _fit_patch(P_c[members[group]], P_g[members[group]], ctx, jamb)
             if patch is not None:
                 out.append(patch)
     return out
@@ -224,20 +220,11 @@ def _min_width(config: dict, masked: bool) -> float:
     return config["mask_min_width_m"] if masked else config["min_patch_width_m"]
 
 
-def _fit_patch(
-    P_c: np.ndarray,
-    P_g: np.ndarray,
-    R: np.ndarray,
-    config: dict,
-    masked: bool,
-    min_pts: int,
-    depth_step_m: float,
-    counts: Counter[str] | None,
-    jamb: bool = False,
-) -> Patch | None:
+def _fit_patch(P_c: np.ndarray, P_g: np.ndarray, ctx: _FrameFit, jamb: bool = False) -> Patch | None:
     """Least-squares plane with one inlier pass; None when it is too small, degenerate, too narrow (a door
     jamb: under `jamb_min_width_m`) or not vertical. σ² is the residual variance plus the depth quantization
     variance at the patch's depths (`depth_step_m`, `depth_step_per_m2`), floored at `fit_sigma_floor_m`."""
+    config, masked, min_pts = ctx.config, ctx.masked, ctx.min_pts
     if len(P_c) < min_pts:
         return None
     try:
@@ -246,13 +233,13 @@ def _fit_patch(
         if keep.sum() < min_pts:
             return None
         P_c, P_g = P_c[keep], P_g[keep]
-        sensor_var = depth_quantization_variance(P_c[:, 2], depth_step_m, config["depth_step_per_m2"])
+        sensor_var = depth_quantization_variance(P_c[:, 2], ctx.depth_step_m, config["depth_step_per_m2"])
         fit = fit_plane_moments(P_c, sensor_var=sensor_var, sigma_floor=config["fit_sigma_floor_m"])
     except DegeneratePlaneError:
-        if counts is not None:
-            counts["degenerate_patches"] += 1
+        if ctx.counts is not None:
+            ctx.counts["degenerate_patches"] += 1
         return None
-    n_w = R @ fit.n
+    n_w = ctx.R @ fit.n
     if abs(n_w[2]) > np.sin(np.radians(config["vertical_tol_deg"])):
         return None
     u = np.array([-n_w[1], n_w[0], 0.0]) / np.hypot(n_w[0], n_w[1])
