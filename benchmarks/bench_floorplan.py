@@ -259,7 +259,8 @@ def _ablations(work: Path, presets: tuple[str, ...]) -> dict:
         for name, sets in ABLATIONS.items():
             f1 = []
             for preset in presets:
-                scan = _synth(work / f"{preset}-0-{poses}", preset, 0, poses, FRAMES)
+                tag = "amcl" if poses == "amcl-like" else poses  # amcl-like: the accuracy suite's scan
+                scan = _synth(work / f"{preset}-0-{tag}", preset, 0, poses, FRAMES)
                 out = work / f"out-{preset}-0-{poses}-{name}"
                 _child("floorplan", str(scan), str(out), *sets)
                 f1.append(_evaluate(out, scan)["walls"]["f1_50"] or 0.0)  # None: no wall predicted

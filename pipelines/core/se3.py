@@ -133,5 +133,6 @@ def level_rotation(R_world_cam: np.ndarray) -> np.ndarray:
     """R_level_cam: the camera's rotation with its heading taken out, Rz(−heading)·R. The level frame is
     gravity-aligned with x along the camera's heading, so directions in it do not depend on the world's
     yaw: the same view gives the same numbers (up to float64 rounding) however the world is turned."""
-    c, s = np.cos(camera_heading(R_world_cam)), np.sin(camera_heading(R_world_cam))
+    heading = camera_heading(R_world_cam)
+    c, s = np.cos(heading), np.sin(heading)
     return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R_world_cam
