@@ -18,13 +18,16 @@ import cv2
 import numpy as np
 
 from pipelines.synth.catalog import CLASSES, ROOM_TABLE, ObjectClass, in_label_set
-from pipelines.synth.grid import Grid, box_corners, robot_floor, wall_pieces_2d
+from pipelines.synth.grid import Grid, box_corners, on_robot_floor, robot_floor, wall_pieces_2d
 from pipelines.synth.layout import PASSABLE_KINDS, Layout, Opening, Room, SceneObject, Wall
 
 _EPS = 1e-6
 _END_MARGIN = 0.3  # openings keep this far from wall ends (m)
 _GRID_RES = 0.02
 _MIN_EDGE = 0.4  # shortest wall a split may create (m)
+# A room's way between its doors must be this much wider than the robot: the drive planner rasterizes
+# at 5 cm (trajectory._RES), which narrows a passage by up to a cell.
+_WAY_MARGIN_M = 0.05
 
 
 def generate_layout(config: dict, seed: int) -> Layout:
@@ -588,13 +591,13 @@ class Furnisher:
                 (z0, z1),
             )
             return not self._hidden([*self.placed, candidate], [len(self.placed)])[0]
-        mask = self.grid.polygon_mask(box_corners(centre, size - 2 * _GRID_RES, yaw))
+        inner = self.grid.polygon_mask(box_corners(centre, size - 2 * _GRID_RES, yaw))  # may touch walls
         blocked = self.mount_blocked if placement == "mount" else self.floor_blocked
-        if (mask & (blocked | ~self._room_mask(room))).any():
+        if (inner & (blocked | ~self._room_mask(room))).any():
             return False
         if placement == "mount":
             return True
-        walkable = self.walkable & ~mask
+        walkable = self.walkable & ~self.grid.polygon_mask(box_corners(centre, size, yaw))
         if not self._walkable_room(room, walkable):
             return False
         self.walkable = walkable
@@ -606,21 +609,25 @@ class Furnisher:
         return self._room_masks[room.id]
 
     def _walkable_room(self, room: Room, walkable: np.ndarray) -> bool:
-        """The room's doors stay connected for the robot, and most of its floor stays reachable."""
+        """The room's doors stay connected for the robot, and most of its floor stays reachable (with
+        `_WAY_MARGIN_M` to spare beside the robot, so the drive planner's coarser grid finds the way)."""
         poly = np.asarray(room.polygon)
         (c0, r0), (c1, r1) = (
             np.floor(self.grid.to_px(poly.min(0) - 0.6)),
             np.ceil(self.grid.to_px(poly.max(0) + 0.6)),
         )
         win = np.s_[max(int(r0), 0) : int(r1), max(int(c0), 0) : int(c1)]
-        ok = self.grid.clearance(walkable[win]) > self.radius
+        ok = self.grid.clearance(walkable[win]) > self.radius + _WAY_MARGIN_M
         _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=8)
         offset = np.array([win[1].start, win[0].start])
-        doors = [
+        drivable = {r.id for r in self.layout.rooms if on_robot_floor(self.layout, r)}
+        doors = [  # those the robot can drive through: not down a step, wide enough
             np.round(self.grid.to_px(p)).astype(int) - offset
             for w, o in self.layout.openings
             if o.kind in PASSABLE_KINDS
             and len(w.rooms) != 1
+            and set(w.rooms) <= drivable
+            and o.along[1] - o.along[0] > 2 * (self.radius + _WAY_MARGIN_M)
             and _point_on_boundary(poly, p := _opening_centre(w, o))
         ]
         ids = {int(labels[r, c]) for c, r in doors if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1]}
