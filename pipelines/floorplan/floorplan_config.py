@@ -211,8 +211,8 @@ CONFIG: dict[str, Param] = {
     ),
     "room_bridge_m": Param(
         3.0,
-        "the room graph (not the walls) closes a free wall end to a collinear wall within this gap, and to "
-        "another wall's end within `snap_m` (m)",
+        "the room graph (not the walls) closes a free wall end to a collinear wall or to the wall its line"
+        " runs into within this gap, and to another wall's end within `snap_m` (m)",
         bounds=NON_NEGATIVE,
     ),
     **READ_CONFIG,

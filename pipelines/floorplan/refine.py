@@ -374,10 +374,31 @@ def _free_ends(segs: list[LineString]) -> list[tuple[int, int]]:
     return out
 
 
+def _first_hit(
+    p: np.ndarray, u: np.ndarray, segs: list[LineString], own: int, reach: float
+) -> np.ndarray | None:
+    """Where the ray from p along u first meets another segment within `reach`, else None."""
+    ray = LineString([p, p + u * reach])
+    best, best_d = None, np.inf
+    for j, seg in enumerate(segs):
+        if j == own or not ray.intersects(seg):
+            continue
+        x = ray.intersection(seg)
+        for q in getattr(x, "geoms", [x]):
+            c = np.asarray(q.coords)  # a point, or a collinear overlap's ends
+            d = np.linalg.norm(c - p, axis=1)
+            k = int(np.argmin(d))
+            if _NODE_TOL_M < d[k] < best_d:
+                best, best_d = c[k], float(d[k])
+    return best
+
+
 def room_connectors(walls: list[PlanWall], config: dict) -> list[LineString]:
     """Graph-only segments that close free wall ends bounded by observed walls (module docstring, 7):
-    each free end joins the nearest wall end that is within `snap_m`, or ahead of it on its own line (a
-    collinear wall, within `merge_offset_m` across) within `room_bridge_m`; none that would cross a wall."""
+    each free end joins the nearest of: a wall end within `snap_m`; a wall end ahead of it on its own line
+    (a collinear wall, within `merge_offset_m` across) within `room_bridge_m`; the first wall its own line
+    runs into within `room_bridge_m` (a T-junction whose stem stopped short, at a doorway by the corner).
+    None that would cross a wall."""
     segs = [LineString([w.start, w.end]) for w in walls]
     sin_tol = np.sin(np.radians(config["parallel_tol_deg"]))
     out: list[LineString] = []
@@ -400,6 +421,9 @@ def room_connectors(walls: list[PlanWall], config: dict) -> list[LineString]:
                 )
                 if ok and _NODE_TOL_M < d < best_d:
                     best, best_d = x, d
+        hit = _first_hit(p, u, segs, i, config["room_bridge_m"])
+        if hit is not None and float(np.linalg.norm(hit - p)) < best_d:
+            best = hit
         if best is None:
             continue
         link = LineString([p, best])

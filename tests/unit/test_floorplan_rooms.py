@@ -50,10 +50,25 @@ def test_ends_that_stop_short_of_each_other_are_joined() -> None:
     assert abs(rooms[0].area - 24.0) < 0.5
 
 
+def test_a_partition_that_stops_short_of_the_wall_it_meets_splits_the_room() -> None:
+    # A 6 × 4 m box with a partition from the floor wall up to y = 2.6: the 1.4 m left to the top wall
+    # (a doorway by the corner, never seen as wall) is closed along the partition's own line.
+    config = defaults()
+    w = [*box_without_top_middle((3.0, 3.0)), *walls(((3, 0), (3, 2.6)))]
+    assert np.allclose(sorted(r.area for r in room_polygons(w, config)), [12.0, 12.0])
+    # ... but not when it points at the wall from farther than room_bridge_m
+    short = [*box_without_top_middle((3.0, 3.0)), *walls(((3, 0), (3, 3.9 - config["room_bridge_m"])))]
+    assert np.allclose([r.area for r in room_polygons(short, config)], [24.0])
+
+
 def test_a_connector_that_would_cross_a_wall_is_not_made() -> None:
     # A wall across the gap's line (x = 3, from y = 3 to 5) blocks the bridge between the two top pieces.
+    # The pieces may run into that wall (T-junctions), never through it.
     w = [*box_without_top_middle((2.0, 4.2)), *walls(((3, 3), (3, 5)))]
-    assert all(c.length < 1.0 for c in room_connectors(w, defaults()))
+    links = room_connectors(w, defaults())
+    assert links
+    assert not any(c.crosses(LineString([x.start, x.end])) for c in links for x in w)
+    assert all(c.length <= 2.2 - 1.0 + 1e-9 for c in links if abs(c.coords[0][1] - 4.0) < 1e-9)
 
 
 def test_a_closet_enclosed_by_walls_is_a_room() -> None:
