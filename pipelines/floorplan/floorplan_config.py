@@ -181,6 +181,12 @@ CONFIG: dict[str, Param] = {
     "merge_offset_m": Param(
         0.08, "parallel centrelines closer than this are one wall (m)", bounds=NON_NEGATIVE
     ),
+    "merge_sigmas": Param(
+        2.0,
+        "... or closer than this many σ of their offsets' difference (each centreline's σ: its face's"
+        " offset σ and half its thickness's σ)",
+        bounds=NON_NEGATIVE,
+    ),
     "bridge_gap_m": Param(
         1.3,
         "collinear centrelines with a gap up to this wide are one wall (doorways; m)",

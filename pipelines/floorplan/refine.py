@@ -2,8 +2,8 @@
 
 1. Faces without the evidence of a wall are dropped (fusion.has_wall_evidence).
 2. Each face becomes a centreline candidate: its plane moved back by half its wall's thickness.
-3. Parallel candidates closer than `merge_offset_m` that overlap (or nearly) are one wall: the two faces
-   of a wall meet at its centre, duplicate faces coincide.
+3. Parallel candidates closer than `merge_offset_m` (or `merge_sigmas` σ of their centres) that overlap
+   (or nearly) are one wall: the two faces of a wall meet at its centre, duplicate faces coincide.
 4. Endpoints snap to wall–wall intersections (back by at most `snap_m`, forward by at most `extend_m`).
 5. Walls are split where another wall ends on them (T-junctions) or crosses them with `snap_m` to spare
    on all four sides (X-junctions), so every piece separates one pair of spaces, as the wall graph of the
@@ -96,6 +96,7 @@ class _Line:
     t1: float
     weight: float
     members: list[tuple[WallFace, Thickness]]
+    sigma: float = 0.0  # std of c: where the wall's centre is across it
 
     @property
     def nv(self) -> np.ndarray:
@@ -105,17 +106,22 @@ class _Line:
         return self.u * t + self.nv * self.c
 
     def flipped(self) -> _Line:
-        return _Line(-self.u, -self.c, -self.t1, -self.t0, self.weight, self.members)
+        return _Line(-self.u, -self.c, -self.t1, -self.t0, self.weight, self.members, self.sigma)
 
 
-def _face_line(face: WallFace, th: Thickness) -> _Line:
-    """The centreline of a face: its plane moved back (away from the observer) by half the thickness."""
+def _face_line(face: WallFace, th: Thickness, config: dict) -> _Line:
+    """The centreline of a face: its plane moved back (away from the observer) by half the thickness. Its
+    σ across the wall combines the face's offset σ with half the thickness's: a face no opposite face
+    paired knows its thickness only to lie in [`thickness_min_m`, `thickness_max_m`] (that uniform
+    prior's σ, 12 cm by default), so its centre is uncertain by 6 cm."""
     n2 = face.normal[:2] / np.linalg.norm(face.normal[:2])
     u = np.array([n2[1], -n2[0]])  # nv(u) = n2
     off = face.mean[2] - th.value / 2
     ends = face.anchor + np.outer(face.s_range, face.direction)
     t = np.sort(ends @ u)
-    return _Line(u, off, float(t[0]), float(t[1]), float(face.frames * (t[1] - t[0])), [(face, th)])
+    prior = (config["thickness_max_m"] - config["thickness_min_m"]) / np.sqrt(12.0)
+    sigma = float(np.hypot(np.sqrt(face.local_cov[2, 2]), (th.std if th.observed else prior) / 2))
+    return _Line(u, off, float(t[0]), float(t[1]), float(face.frames * (t[1] - t[0])), [(face, th)], sigma)
 
 
 def _try_merge(a: _Line, b: _Line, config: dict) -> _Line | None:
@@ -124,7 +130,7 @@ def _try_merge(a: _Line, b: _Line, config: dict) -> _Line | None:
         return None
     if a.u @ b.u < 0:
         b = b.flipped()
-    tol = config["merge_offset_m"]
+    tol = max(config["merge_offset_m"], config["merge_sigmas"] * float(np.hypot(a.sigma, b.sigma)))
     if (
         abs(a.nv @ b.point(0.5 * (b.t0 + b.t1)) - a.c) > tol
         or abs(b.nv @ a.point(0.5 * (a.t0 + a.t1)) - b.c) > tol
@@ -136,7 +142,7 @@ def _try_merge(a: _Line, b: _Line, config: dict) -> _Line | None:
     w = a.weight + b.weight
     u = a.u * a.weight + b.u * b.weight
     u /= np.linalg.norm(u)
-    merged = _Line(u, 0.0, 0.0, 0.0, w, a.members + b.members)
+    merged = _Line(u, 0.0, 0.0, 0.0, w, a.members + b.members, min(a.sigma, b.sigma))
     mid = (a.point(0.5 * (a.t0 + a.t1)) * a.weight + b.point(0.5 * (b.t0 + b.t1)) * b.weight) / w
     merged.c = float(merged.nv @ mid)
     ts = [u @ p for p in (a.point(a.t0), a.point(a.t1), b.point(b.t0), b.point(b.t1))]
@@ -301,7 +307,7 @@ def build_floorplan(
     config: dict,
 ) -> FloorPlan:
     """Steps 2–7 of the module docstring over the kept faces; `floor_sigma` is the floor height's std."""
-    lines = merge_lines([_face_line(f, thickness[f.id]) for f in faces], config)
+    lines = merge_lines([_face_line(f, thickness[f.id], config) for f in faces], config)
     snap_endpoints(lines, config)
     close_gaps(lines, config)
     pieces = split_at_junctions(lines, config)

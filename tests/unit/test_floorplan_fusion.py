@@ -103,3 +103,24 @@ def test_crossing_walls_split_each_other_but_an_overshooting_end_does_not() -> N
     assert [(t0, t1) for ln, t0, t1 in pieces if ln is main] == [(0.0, 2.0), (2.0, 4.0)]
     assert [(t0, t1) for ln, t0, t1 in pieces if ln is cross] == [(-2.0, 0.0), (0.0, 2.0)]
     assert [(t0, t1) for ln, t0, t1 in pieces if ln is over] == [(-0.3, 2.0)]
+
+
+def test_centrelines_merge_within_their_uncertainty_and_distinct_walls_stay_apart() -> None:
+    from pipelines.floorplan.refine import _Line, merge_lines
+
+    config = defaults()
+    # The two faces of a 0.30 m wall, never paired (seen on stretches that overlap by 0.2 m), each moved
+    # back by the default 0.15 m: their centrelines lie 0.15 m apart, beyond merge_offset_m. Unpaired,
+    # each centre is uncertain by half the thickness prior's σ (≈ 6 cm): within 2σ they are one wall.
+    prior = (config["thickness_max_m"] - config["thickness_min_m"]) / np.sqrt(12.0)
+    sigma = float(np.hypot(0.01, prior / 2))
+    a = _Line(np.array([1.0, 0.0]), 0.075, 0.0, 3.0, 3.0, [], sigma)
+    b = _Line(np.array([1.0, 0.0]), -0.075, 2.8, 5.0, 2.2, [], sigma)
+    assert config["merge_offset_m"] < 0.15
+    assert len(merge_lines([a, b], config)) == 1
+    # Both measured to 1 cm (their thickness paired elsewhere): 0.15 m apart are two walls.
+    a.sigma = b.sigma = 0.01
+    assert len(merge_lines([a, b], config)) == 2
+    # A closet's front wall 0.6 m in front of the room's wall never merges with it, however uncertain.
+    a.sigma, c = sigma, _Line(np.array([1.0, 0.0]), 0.675, 0.0, 3.0, 3.0, [], sigma)
+    assert len(merge_lines([a, c], config)) == 2
