@@ -116,18 +116,15 @@ CONFIG: dict[str, Param] = {
         0.6, "a patch joins a wall only if they overlap or leave at most this gap (m)", bounds=NON_NEGATIVE
     ),
     "min_observations": Param(
-        3, "faces seen in fewer frames are dropped (but see min_glimpse_area_m2)", bounds=AT_LEAST_ONE
+        3,
+        "faces seen in fewer frames are walls only between two walls (refine.bounded_glimpses)",
+        bounds=AT_LEAST_ONE,
     ),
     "min_wall_area_m2": Param(
         0.3, "faces seen over less wall (extent along it × height) are dropped (m²)", bounds=NON_NEGATIVE
     ),
     "max_wall_sigma_m": Param(
         0.15, "faces whose offset std where they were seen is larger are dropped (m)", bounds=POSITIVE
-    ),
-    "min_glimpse_area_m2": Param(
-        0.0,
-        "faces seen in fewer than min_observations frames are kept when seen over this area (m²; 0: never)",
-        bounds=NON_NEGATIVE,
     ),
     # thickness (item 5)
     "thickness_min_m": Param(

@@ -12,7 +12,7 @@ import numpy as np
 from pipelines.core.pose_uncertainty import isotropic_pose_covariance
 from pipelines.errors import BadInputError
 from pipelines.floorplan.artifacts import write_artifacts
-from pipelines.floorplan.fusion import WallFace, WallMap, has_wall_evidence, observe
+from pipelines.floorplan.fusion import WallFace, WallMap, has_wall_evidence, is_glimpse, observe
 from pipelines.floorplan.openings import (
     VoteGrid,
     cast_votes,
@@ -21,7 +21,7 @@ from pipelines.floorplan.openings import (
     nearest_around,
 )
 from pipelines.floorplan.patches import extract_patches
-from pipelines.floorplan.refine import FloorPlan, build_floorplan
+from pipelines.floorplan.refine import FloorPlan, bounded_glimpses, build_floorplan
 from pipelines.floorplan.thickness import face_thickness
 from pipelines.floorplan.wall_points import FramePoints, WallMasks, frame_points, grid_rays, stride_for
 from pipelines.io.artifacts import StageOutput
@@ -159,6 +159,8 @@ class FloorplanBuilder:
         """Global refinement of the map into the floor plan."""
         t = time.perf_counter()
         faces = [f for f in self.map.faces.values() if has_wall_evidence(f, self.config)]
+        glimpses = [f for f in self.map.faces.values() if is_glimpse(f, self.config)]
+        faces += bounded_glimpses(faces, glimpses, self.config)
         floor, ceiling = self.floor_ceiling()
         thickness = face_thickness(faces, self.config)
         openings = {f.id: extract_openings(f.votes, floor, self.config) for f in faces if f.votes is not None}

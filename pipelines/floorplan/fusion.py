@@ -165,18 +165,26 @@ class WallFace:
         return max(self.s_range[1] - self.s_range[0], 0.0) * max(self.z_range[1] - self.z_range[0], 0.0)
 
 
+def _placed_and_seen(face: WallFace, config: dict) -> bool:
+    """Placed within `max_wall_sigma_m` where it was seen (1σ of its offset, pose errors included) and
+    seen over at least `min_wall_area_m2`."""
+    return (
+        float(np.sqrt(face.local_cov[2, 2])) <= config["max_wall_sigma_m"]
+        and face.seen_area >= config["min_wall_area_m2"]
+    )
+
+
 def has_wall_evidence(face: WallFace, config: dict) -> bool:
-    """Whether a fused face is kept as a wall (docs/floorplan.md, "Which faces are walls"): placed within
-    `max_wall_sigma_m` where it was seen (1σ of its offset, pose errors included) and seen over at least
-    `min_wall_area_m2`, in `min_observations` frames or more, or, when `min_glimpse_area_m2` > 0, in
-    fewer over at least that area. A strip seen in many frames, or a face the poses leave uncertain,
-    is no wall however often it was seen."""
-    if float(np.sqrt(face.local_cov[2, 2])) > config["max_wall_sigma_m"]:
-        return False
-    if face.frames >= config["min_observations"]:
-        return face.seen_area >= config["min_wall_area_m2"]
-    glimpse = config["min_glimpse_area_m2"]
-    return 0.0 < glimpse <= face.seen_area
+    """Whether a fused face is a wall by its own evidence (docs/floorplan.md, "Which faces are walls"):
+    placed and seen like one (`_placed_and_seen`) in `min_observations` frames or more. A strip seen in
+    many frames, or a face the poses leave uncertain, is no wall however often it was seen."""
+    return face.frames >= config["min_observations"] and _placed_and_seen(face, config)
+
+
+def is_glimpse(face: WallFace, config: dict) -> bool:
+    """A face placed and seen like a wall but in fewer than `min_observations` frames: a wall only if the
+    walls around it say so (refine.bounded_glimpses)."""
+    return face.frames < config["min_observations"] and _placed_and_seen(face, config)
 
 
 class WallMap:

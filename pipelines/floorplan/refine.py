@@ -1,6 +1,7 @@
 """Global refinement (issue item 7): from fused wall faces to a floor plan of walls, openings and rooms.
 
-1. Faces without the evidence of a wall are dropped (fusion.has_wall_evidence).
+1. Faces without the evidence of a wall are dropped (fusion.has_wall_evidence; the stage adds back the
+   glimpses that span between two walls, `bounded_glimpses`).
 2. Each face becomes a centreline candidate: its plane moved back by half its wall's thickness.
 3. Parallel candidates closer than `merge_offset_m` (or `merge_sigmas` σ of their centres) that overlap
    (or nearly) are one wall: the two faces of a wall meet at its centre, duplicate faces coincide.
@@ -228,6 +229,58 @@ def _crossings(ln: _Line, lines: list[_Line], spare: float) -> list[float]:
         t, t_other = float(ln.u @ x), float(other.u @ x)
         if ln.t0 + spare <= t <= ln.t1 - spare and other.t0 + spare <= t_other <= other.t1 - spare:
             out.append(t)
+    return out
+
+
+def _end_meets(line: _Line, t: float, others: list[_Line], reach: float) -> _Line | None:
+    """The other line whose corner or T-junction with `line` lies within `reach` of its end at t (along
+    `line`, and within reach of the other's extent); the nearest such, else None."""
+    best, best_d = None, np.inf
+    for other in others:
+        x = _intersection(line, other)
+        if x is None:
+            continue
+        s, d = float(other.u @ x), abs(float(line.u @ x) - t)
+        if d <= reach and other.t0 - reach <= s <= other.t1 + reach and d < best_d:
+            best, best_d = other, d
+    return best
+
+
+def _beside(line: _Line, others: list[_Line], dist: float) -> bool:
+    """Whether `line` runs beside another (at less than a corner's angle, its middle within `dist` of the
+    other's segment): a face of that wall, seen badly, not another wall."""
+    mid = line.point(0.5 * (line.t0 + line.t1))
+    for o in others:
+        if abs(line.u[0] * o.u[1] - line.u[1] * o.u[0]) >= _MIN_CORNER_SIN:
+            continue
+        s = float(np.clip(o.u @ mid, o.t0, o.t1))
+        if np.linalg.norm(o.point(s) - mid) < dist:
+            return True
+    return False
+
+
+def bounded_glimpses(walls: list[WallFace], glimpses: list[WallFace], config: dict) -> list[WallFace]:
+    """The glimpsed faces (fusion.is_glimpse) that span between two walls (`walls`: faces with the evidence
+    of their own): each end meets a wall at a corner or T-junction within `snap_m`, and those two walls
+    do not meet each other near it (a patch straddling their corner is no wall); not one beside a wall
+    (`_beside`, within `thickness_max_m`: that wall's face seen badly). A closet's side wall seen
+    in two frames through its door runs from the back wall to the front one; furniture faces stand free or
+    touch one wall with one end. Lines use the default thickness (none is paired yet)."""
+    default = Thickness(config["default_thickness_m"], float("nan"), False)
+    lines = [_face_line(f, default, config) for f in walls]
+    reach = config["snap_m"]
+    out = []
+    for f in glimpses:
+        g = _face_line(f, default, config)
+        if _beside(g, lines, config["thickness_max_m"]):
+            continue
+        a, b = _end_meets(g, g.t0, lines, reach), _end_meets(g, g.t1, lines, reach)
+        if a is None or b is None or a is b:
+            continue
+        corner = _intersection(a, b)
+        mid = g.point(0.5 * (g.t0 + g.t1))
+        if corner is None or np.linalg.norm(corner - mid) > 0.5 * (g.t1 - g.t0) + reach:
+            out.append(f)
     return out
 
 
