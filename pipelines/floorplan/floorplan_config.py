@@ -202,7 +202,7 @@ CONFIG: dict[str, Param] = {
         bounds=NON_NEGATIVE,
     ),
     "min_room_width_m": Param(
-        0.5,
+        0.4,
         "a room holds a disc this wide: slivers between walls or inside a wall's thickness do not (m)",
         bounds=NON_NEGATIVE,
     ),

@@ -81,6 +81,12 @@ def test_a_closet_enclosed_by_walls_is_a_room() -> None:
     assert np.allclose(areas, [0.64, 12 - 0.64])
 
 
+def test_a_pantry_half_a_metre_wide_is_a_room() -> None:
+    # 0.52 m between its walls' centres (0.44 m inside), measured 0.47 m: 0.77 m², a room
+    w = walls(((0, 0), (0.47, 0)), ((0.47, 0), (0.47, 1.63)), ((0.47, 1.63), (0, 1.63)), ((0, 1.63), (0, 0)))
+    assert np.allclose([r.area for r in room_polygons(w, defaults())], [0.47 * 1.63])
+
+
 def test_slivers_of_the_wall_graph_are_not_rooms() -> None:
     config = defaults()
     # a thin triangle between two nearly collinear walls (6 m long, 0.4 m apart at the wide end: 1.2 m²)
