@@ -481,13 +481,15 @@ def room_connectors(walls: list[PlanWall], config: dict) -> list[LineString]:
                 if ok and _NODE_TOL_M < d < best_d:
                     best, best_d = x, d
         hit = _first_hit(p, u, segs, i, config["room_bridge_m"])
+        overshoot = 0.0
         if hit is not None and float(np.linalg.norm(hit - p)) < best_d:
-            best = hit
+            best, overshoot = hit, _NODE_TOL_M  # through the wall: the union then nodes the T exactly
         if best is None:
             continue
-        link = LineString([p, best])
-        if not any(link.crosses(s) for s in segs):
-            out.append(link)
+        v = (best - p) / np.linalg.norm(best - p)
+        inner = LineString([p + v * _NODE_TOL_M, best - v * _NODE_TOL_M])  # ends on walls are no crossing
+        if not any(inner.crosses(s) for s in segs):
+            out.append(LineString([p, best + v * overshoot]))
     return out
 
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon
 
 from pipelines.floorplan.refine import PlanWall, is_room, merge_openings, room_connectors, room_polygons
@@ -61,14 +63,34 @@ def test_a_partition_that_stops_short_of_the_wall_it_meets_splits_the_room() -> 
     assert np.allclose([r.area for r in room_polygons(short, config)], [24.0])
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05), st.floats(-0.1, 0.1), st.floats(-0.02, 0.02))
+def test_the_partition_closes_its_rooms_whatever_the_rounding_of_the_junction(
+    dy_right: float, dy_left: float, dx: float, lean: float
+) -> None:
+    # The wall it runs into slanted by up to 1°, the partition moved and leaning: the junction point is
+    # not exactly representable, and the rooms must not depend on how its last bit rounds.
+    y6, y0, x = 4.0 + dy_right, 4.0 + dy_left, 3.0 + dx
+    w = walls(
+        ((0, 0), (6, 0)), ((6, 0), (6, y6)), ((6, y6), (0, y0)), ((0, y0), (0, 0)), ((x, 0), (x + lean, 2.6))
+    )
+    assert len(room_polygons(w, defaults())) == 2
+
+
 def test_a_connector_that_would_cross_a_wall_is_not_made() -> None:
     # A wall across the gap's line (x = 3, from y = 3 to 5) blocks the bridge between the two top pieces.
-    # The pieces may run into that wall (T-junctions), never through it.
+    # The pieces may run into that wall (T-junctions: 2 cm through it, so the union nodes them), never across.
     w = [*box_without_top_middle((2.0, 4.2)), *walls(((3, 3), (3, 5)))]
     links = room_connectors(w, defaults())
     assert links
-    assert not any(c.crosses(LineString([x.start, x.end])) for c in links for x in w)
-    assert all(c.length <= 2.2 - 1.0 + 1e-9 for c in links if abs(c.coords[0][1] - 4.0) < 1e-9)
+
+    def inner(c: LineString) -> LineString:
+        a, b = np.asarray(c.coords)
+        v = (b - a) / np.linalg.norm(b - a)
+        return LineString([a + 0.021 * v, b - 0.021 * v])
+
+    assert not any(inner(c).crosses(LineString([x.start, x.end])) for c in links for x in w)
+    assert all(c.length <= 1.2 + 0.02 + 1e-9 for c in links if abs(c.coords[0][1] - 4.0) < 1e-9)
 
 
 def test_a_closet_enclosed_by_walls_is_a_room() -> None:
