@@ -94,6 +94,10 @@ class VoteGrid:
         )
 
 
+# Sizes are compared with the minimums to 1 µm: an opening exactly the minimum wide (8 cells of 5 cm) must
+# not come and go with the rounding of its ends' coordinates (it did between a world and the same world
+# turned by 37°).
+SIZE_TOL_M = 1e-6
 _FOV_MIN_VALID = 0.05  # image rows/columns at the border with less valid depth are outside the sensor's view
 
 
@@ -296,7 +300,10 @@ def extract_openings(grid: VoteGrid, floor: float, config: dict) -> list[Opening
         top, low = _grow_up(surface, z_i + z_n, rows), _grow_down(surface, z_i, rows)
         s0, z0 = (grid.origin + np.array([s_i, z_i])) * c
         s1, z1 = s0 + s_n * c, (grid.origin[1] + top) * c
-        if s1 - s0 >= config["opening_min_width_m"] and z1 - z0 >= config["opening_min_height_m"]:
+        if (
+            s1 - s0 >= config["opening_min_width_m"] - SIZE_TOL_M
+            and z1 - z0 >= config["opening_min_height_m"] - SIZE_TOL_M
+        ):
             votes = int(hole[rows, z_i : z_i + z_n].sum())
             out.append(
                 OpeningBox(

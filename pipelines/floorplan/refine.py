@@ -32,7 +32,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.ops import polygonize, unary_union
 
 from pipelines.floorplan.fusion import WallFace
-from pipelines.floorplan.openings import OpeningBox, classify
+from pipelines.floorplan.openings import SIZE_TOL_M, OpeningBox, classify
 from pipelines.floorplan.thickness import Thickness, weighted_thickness
 
 _MIN_CORNER_SIN = np.sin(np.radians(20.0))  # walls meeting at a smaller angle do not form corners
@@ -387,7 +387,7 @@ def build_floorplan(
                 ends = f.anchor + np.outer([box.s0, box.s1], f.direction)
                 a = np.sort(ends @ ln.u)
                 a0, a1 = max(a[0], t0), min(a[1], t1)
-                if a1 - a0 >= config["opening_min_width_m"]:
+                if a1 - a0 >= config["opening_min_width_m"] - SIZE_TOL_M:
                     kind, z0, z1 = classify(box, floor, floor_sigma, ceiling, config)
                     items.append((kind, a0, a1, z0, z1, box.votes))
         for kind, a0, a1, z0, z1, votes in merge_openings(items):

@@ -238,3 +238,13 @@ def test_a_hit_just_behind_a_wall_seen_at_grazing_incidence_is_no_hole() -> None
                    np.full(1, np.inf), (0.0, 2.6), cfg)  # fmt: skip
         votes.append(face.votes.counts[:2].sum(axis=(1, 2)))
     assert votes[0].tolist() == [0, 0] and votes[1].tolist() == [0, 1]
+
+
+def test_an_opening_exactly_the_minimum_wide_is_kept_wherever_it_lies_on_the_grid() -> None:
+    # 8 cells of 5 cm = opening_min_width_m: (k + 8)·0.05 − k·0.05 rounds below 0.4 for half the k
+    cfg = defaults()
+    assert cfg["opening_min_width_m"] == 8 * 0.05
+    for k in range(10, 30):
+        s = (k * 0.05, (k + 8) * 0.05)
+        (box,) = extract_openings(grid_with_hole(s, (0.9, 2.1)), 0.0, cfg)
+        assert abs(box.s1 - box.s0 - 0.4) < 1e-9
