@@ -26,6 +26,9 @@ from pipelines.io.tables import scan as scan_files
 PRESETS = ("home3", "home-manhattan", "home-free")
 LARGE_PRESETS = ("home-large", "home-large-free", "home-large-corridor")  # the realistic suite (issue 18)
 SEEDS = (0, 1, 2)
+# The realistic suite also holds seeds 3-4, never looked at while its method was developed (issue 18's
+# must-show names >= 3 layouts x 3 seeds): its defaults were chosen on seeds 0-2.
+LARGE_SEEDS = (0, 1, 2, 3, 4)
 # the realistic suite's world frames: the layout's own (origin at a footprint corner), and the same scans
 # moved by (25, −18) m and turned 37° (the invariance check: every metric within INVARIANCE_TOL)
 MOVED = ("world_offset_m=[25.0, -18.0]", "world_yaw_deg=37.0")
@@ -238,11 +241,13 @@ def _accuracy(rows: list[dict], targets: dict) -> tuple[dict, dict]:
     return acc, met
 
 
-def _suite(work: Path, presets: tuple[str, ...], world: tuple[str, ...] = (), tag: str = "") -> list[dict]:
-    """Per-scan flat reports (with time and peak RSS) of the stage on presets × SEEDS, amcl-like poses."""
+def _suite(
+    work: Path, presets: tuple[str, ...], seeds: tuple[int, ...], world: tuple[str, ...] = (), tag: str = ""
+) -> list[dict]:
+    """Per-scan flat reports (with time and peak RSS) of the stage on presets × seeds, amcl-like poses."""
     rows = []
     for preset in presets:
-        for seed in SEEDS:
+        for seed in seeds:
             scan = _synth(work / f"{preset}-{seed}-amcl{tag}", preset, seed, "amcl-like", FRAMES, world=world)
             out = work / f"out-{preset}-{seed}-amcl{tag}"
             ours = _child("floorplan", str(scan), str(out))
@@ -295,7 +300,7 @@ def run() -> dict:
     work = Path(os.environ.get("SEMMAP_BENCH_FP_DIR") or tempfile.mkdtemp(prefix="bench_floorplan_"))
     result: dict = {"frames_per_scan": FRAMES, "resolution": "160x120"}
     # 1. accuracy: 3 presets × 3 seeds, amcl-like, and the dense baseline on the same scans
-    rows = _suite(work, PRESETS)
+    rows = _suite(work, PRESETS, SEEDS)
     dense = []
     for preset in PRESETS:
         for seed in SEEDS:
@@ -314,10 +319,16 @@ def run() -> dict:
         "sigma_fp_peak_rss_mb": _mean(rows, "peak_rss_mb"),
     }
     # 1b. the realistic suite (issue 18): large homes, origin at a corner and in a moved world
-    large = _suite(work, LARGE_PRESETS)
-    moved = _suite(work, LARGE_PRESETS, MOVED, "-moved")
+    large = _suite(work, LARGE_PRESETS, LARGE_SEEDS)
+    moved = _suite(work, LARGE_PRESETS, LARGE_SEEDS, MOVED, "-moved")
     result["realistic"], result["realistic_targets_met"] = _accuracy(large, LARGE_TARGETS)
     result["realistic_moved"] = _accuracy(moved, LARGE_TARGETS)[0]
+    result["realistic_seeds_0_2"] = _accuracy(
+        [r for r in large if int(r["scan"][-1]) in SEEDS], LARGE_TARGETS
+    )[0]
+    result["realistic_seeds_3_4"] = _accuracy(
+        [r for r in large if int(r["scan"][-1]) not in SEEDS], LARGE_TARGETS
+    )[0]
     result["realistic_per_scan"] = {
         r["scan"]: {
             k: r[k] for k in ("walls.f1_50", "doors.f1_50", "windows.f1_50", "rooms.f1", "nees_ratio")
