@@ -252,8 +252,9 @@ def _suite(
             out = work / f"out-{preset}-{seed}-amcl{tag}"
             ours = _child("floorplan", str(scan), str(out))
             rep = _flat(_evaluate(out, scan))
-            rows.append({**rep, "scan": f"{preset}-{seed}", "time_s": ours["timings_s"]["total"],
-                         "peak_rss_mb": ours["peak_rss_mb"], "counts": ours["counts"]})  # fmt: skip
+            rows.append({**rep, "scan": f"{preset}-{seed}", "seed": seed,
+                         "time_s": ours["timings_s"]["total"], "peak_rss_mb": ours["peak_rss_mb"],
+                         "counts": ours["counts"]})  # fmt: skip
     return rows
 
 
@@ -323,12 +324,8 @@ def run() -> dict:
     moved = _suite(work, LARGE_PRESETS, LARGE_SEEDS, MOVED, "-moved")
     result["realistic"], result["realistic_targets_met"] = _accuracy(large, LARGE_TARGETS)
     result["realistic_moved"] = _accuracy(moved, LARGE_TARGETS)[0]
-    result["realistic_seeds_0_2"] = _accuracy(
-        [r for r in large if int(r["scan"][-1]) in SEEDS], LARGE_TARGETS
-    )[0]
-    result["realistic_seeds_3_4"] = _accuracy(
-        [r for r in large if int(r["scan"][-1]) not in SEEDS], LARGE_TARGETS
-    )[0]
+    result["realistic_seeds_0_2"] = _accuracy([r for r in large if r["seed"] in SEEDS], LARGE_TARGETS)[0]
+    result["realistic_seeds_3_4"] = _accuracy([r for r in large if r["seed"] not in SEEDS], LARGE_TARGETS)[0]
     result["realistic_per_scan"] = {
         r["scan"]: {
             k: r[k] for k in ("walls.f1_50", "doors.f1_50", "windows.f1_50", "rooms.f1", "nees_ratio")

@@ -391,6 +391,7 @@ class Furnisher:
             zone = box_corners(centre, np.array([op.along[1] - op.along[0] + 0.1, 0.6]), wall.azimuth)
             self.grid.fill(self.mount_blocked.view(np.uint8), zone, 1)
         self.radius = config["robot_radius"]
+        self.drivable = {r.id for r in layout.rooms if on_robot_floor(layout, r)}  # rooms the robot can enter
         self.placed: list[_Placed] = []
         self._discs: list[tuple[float, ...]] = []  # per placed object: x, y, radius, z0, z1
         self._eyes_cache: tuple = (None,)
@@ -620,13 +621,12 @@ class Furnisher:
         ok = self.grid.clearance(walkable[win]) > self.radius + _WAY_MARGIN_M
         _, labels = cv2.connectedComponents(ok.astype(np.uint8), connectivity=8)
         offset = np.array([win[1].start, win[0].start])
-        drivable = {r.id for r in self.layout.rooms if on_robot_floor(self.layout, r)}
         doors = [  # those the robot can drive through: not down a step, wide enough
             np.round(self.grid.to_px(p)).astype(int) - offset
             for w, o in self.layout.openings
             if o.kind in PASSABLE_KINDS
             and len(w.rooms) != 1
-            and set(w.rooms) <= drivable
+            and set(w.rooms) <= self.drivable
             and o.along[1] - o.along[0] > 2 * (self.radius + _WAY_MARGIN_M)
             and _point_on_boundary(poly, p := _opening_centre(w, o))
         ]
