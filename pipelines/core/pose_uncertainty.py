@@ -137,3 +137,27 @@ def nees(T_est: np.ndarray, T_true: np.ndarray, cov: np.ndarray) -> np.ndarray:
     xi = pose_differences(T_true, T_est)
     cov = np.broadcast_to(np.asarray(cov, dtype=float), (len(xi), 6, 6))
     return np.einsum("ni,ni->n", xi, np.linalg.solve(cov, xi[..., None])[..., 0])
+
+
+def random_walk_difference_covariance(
+    fit_a: np.ndarray, pose_a: np.ndarray, fit_b: np.ndarray, pose_b: np.ndarray
+) -> np.ndarray:
+    """Covariance of a − b for two estimates of one quantity whose errors are a fit part (independent) plus
+    a pose part from a random-walk (drifting, odometry-like) localization error. Such an error at the later
+    time is the earlier one plus what accumulated since, so the pose parts share the smaller of the two
+    covariances and their difference keeps only the accumulated part: Σ_fa + Σ_fb + |Σ_pb − Σ_pa|₊ (the
+    larger pose covariance less the smaller, by trace, negative eigenvalues clipped)."""
+    small, large = sorted((pose_a, pose_b), key=np.trace)
+    w, V = np.linalg.eigh(0.5 * ((large - small) + (large - small).T))
+    return fit_a + fit_b + (V * np.clip(w, 0.0, None)) @ V.T
+
+
+def pose_errors_accumulate(covs: list[np.ndarray | None], min_growth: float = 4.0) -> bool:
+    """Whether a trajectory's pose covariances grow as a drifting (random-walk) localizer's do: the trace
+    never falls from one frame to the next by more than 1 % in 95 % of steps, and it ends at least
+    `min_growth` times where it started. A localizer against a map (AMCL) keeps its covariance bounded."""
+    traces = np.array([np.trace(c) for c in covs if c is not None])
+    if len(traces) < 3 or traces[0] <= 0:
+        return False
+    rising = np.mean(np.diff(traces) >= -0.01 * traces[:-1])
+    return bool(rising >= 0.95 and traces[-1] >= min_growth * traces[0])

@@ -75,6 +75,13 @@ CONFIG: dict[str, Param] = {
         "covariance: fuse by information; equal: every observation weighs the same",
         ("covariance", "equal"),
     ),
+    "pose_errors": Param(
+        "auto",
+        "how pose errors of two frames relate, for the association gate: stationary (a localizer against a"
+        " map, AMCL-like: independent), accumulating (odometry that drifts: they share the earlier error),"
+        " auto (accumulating when the trajectory's pose covariance only grows, ≥ 4× over the scan)",
+        ("auto", "stationary", "accumulating"),
+    ),
     "pose_sigma": Param(
         [0.02, 1.0], "[m, deg] isotropic pose noise for frames without pose_cov", bounds=NON_NEGATIVE
     ),
@@ -124,7 +131,10 @@ CONFIG: dict[str, Param] = {
         0.3, "faces seen over less wall (extent along it × height) are dropped (m²)", bounds=NON_NEGATIVE
     ),
     "max_wall_sigma_m": Param(
-        0.15, "faces whose offset std where they were seen is larger are dropped (m)", bounds=POSITIVE
+        0.15,
+        "faces whose offset std where they were seen, from their fits alone (pose errors left out), is larger"
+        " are dropped (m)",
+        bounds=POSITIVE,
     ),
     # thickness (item 5)
     "thickness_min_m": Param(

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipelines.core.pose_uncertainty import isotropic_pose_covariance
+from pipelines.core.pose_uncertainty import isotropic_pose_covariance, pose_errors_accumulate
 from pipelines.errors import BadInputError
 from pipelines.floorplan.artifacts import write_artifacts
 from pipelines.floorplan.fusion import WallFace, WallMap, has_wall_evidence, is_glimpse, observe
@@ -49,7 +49,10 @@ class FloorplanBuilder:
         self.config = config
         self.camera = scan.camera
         self.masks = WallMasks.open(detections) if config["wall_mask"] == "auto" else None
-        self.map = WallMap(config)
+        self.accumulating = config["pose_errors"] == "accumulating" or (
+            config["pose_errors"] == "auto" and pose_errors_accumulate(scan.pose_covs)
+        )
+        self.map = WallMap(config, self.accumulating)
         sigma_t, sigma_r = config["pose_sigma"]
         self.default_cov = isotropic_pose_covariance(sigma_t, np.radians(sigma_r))
         n = int(2 * _Z_LIMIT_M / _Z_BIN_M)
@@ -223,6 +226,7 @@ def run(
             "floor_sigma_m": round(builder.floor_std, 4),
             "ceiling_z": round(plan.ceiling, 3), "fps": loop.fps(builder.frames),
             "association_comparisons": builder.map.comparisons,
+            "pose_errors": "accumulating" if builder.accumulating else "stationary",
         })  # fmt: skip
         st.timings_s.update({k: round(v, 4) for k, v in builder.timings.items()})
         loop.record(st.timings_s, st.warnings)

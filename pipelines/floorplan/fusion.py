@@ -44,6 +44,7 @@ from pipelines.core.plane_space import (
     world_pps_jacobians,
     wrap_angle,
 )
+from pipelines.core.pose_uncertainty import random_walk_difference_covariance
 from pipelines.floorplan.patches import Patch
 
 # Cells around an observation's own whose faces are candidates: 2 cells (2 m by default) beyond the
@@ -112,6 +113,11 @@ def _fuse2(
     return fuse_pps(np.stack([a[0], b[0]]), np.stack([a[1], b[1]]))
 
 
+def _add_info(a: np.ndarray | None, b: np.ndarray | None) -> np.ndarray | None:
+    """Sum of two information matrices, either of which may be absent (None)."""
+    return b if a is None else a if b is None else a + b
+
+
 @dataclass
 class WallFace:
     """One fused wall face: its PPS Gaussian with the offset measured from `anchor` (`local_mean`,
@@ -126,6 +132,7 @@ class WallFace:
     frames: int = 1
     last_frame: int = -1
     closed: tuple[np.ndarray, np.ndarray] | None = None
+    closed_fit_info: np.ndarray | None = None  # information of the closed part's fit errors alone
     window: dict = field(default_factory=dict)
     votes: object = None  # openings.VoteGrid, attached by the stage (anything with absorb(other, shift))
 
@@ -144,6 +151,14 @@ class WallFace:
         """World PPS covariance (first order)."""
         J = shift_pps_origin(self.local_mean, -self.origin)[1]
         return J @ self.local_cov @ J.T
+
+    @property
+    def fit_cov(self) -> np.ndarray:
+        """Local covariance of the face's fit errors alone (all its observations', pose errors left out); a
+        face made whole, not from observations, has no such split and is all fit."""
+        if not self.window:
+            return self.local_cov
+        return np.linalg.inv(_add_info(self.window["fit_info"], self.closed_fit_info))
 
     @property
     def normal(self) -> np.ndarray:
@@ -169,7 +184,7 @@ def _placed_and_seen(face: WallFace, config: dict) -> bool:
     """Placed within `max_wall_sigma_m` where it was seen (1σ of its offset, pose errors included) and
     seen over at least `min_wall_area_m2`."""
     return (
-        float(np.sqrt(face.local_cov[2, 2])) <= config["max_wall_sigma_m"]
+        float(np.sqrt(face.fit_cov[2, 2])) <= config["max_wall_sigma_m"]
         and face.seen_area >= config["min_wall_area_m2"]
     )
 
@@ -190,8 +205,9 @@ def is_glimpse(face: WallFace, config: dict) -> bool:
 class WallMap:
     """The map state of the stage: wall faces and their spatial index (azimuth bin, xy cell)."""
 
-    def __init__(self, config: dict):
+    def __init__(self, config: dict, accumulating_pose_errors: bool = False):
         self.config = config
+        self.accumulating = accumulating_pose_errors
         self.faces: dict[int, WallFace] = {}
         self.index: dict[tuple[int, int, int], set[int]] = defaultdict(set)
         self._keys: dict[int, set[tuple[int, int, int]]] = {}
@@ -233,13 +249,25 @@ class WallMap:
         """Gap along `face` between its extent and positions s (0 when they overlap)."""
         return max(float(np.min(s)) - face.s_range[1], face.s_range[0] - float(np.max(s)), 0.0)
 
-    def candidates(self, phi: float, a: np.ndarray, b: np.ndarray) -> list[WallFace]:
-        """Faces indexed in the neighbouring azimuth bins (wrapping around) and within `_INDEX_REACH` cells
-        of the segment a → b (xy): every face within that many cells of it, wherever the cell borders lie."""
+    def _bin_reach(self, sigma_phi: float) -> int:
+        """Azimuth bins on each side that hold every face the χ² gate could pass for an estimate of azimuth
+        std `sigma_phi`: the gate reaches √gate_chi2 · √(σ² + σ_max²), σ_max the largest azimuth std an
+        observation may keep (`max_sigma_azimuth_deg`); so which faces are compared never depends on where
+        the world's bin borders fall (at least the neighbouring bin on each side)."""
+        reach = np.sqrt(self.config["gate_chi2"]) * np.hypot(
+            sigma_phi, np.radians(self.config["max_sigma_azimuth_deg"])
+        )
+        return min(max(int(np.ceil(reach / (2 * np.pi / self.n_phi))), 1), self.n_phi // 2)
+
+    def candidates(self, phi: float, sigma_phi: float, a: np.ndarray, b: np.ndarray) -> list[WallFace]:
+        """Faces indexed in the azimuth bins the gate reaches from (phi, sigma_phi) (wrapping around) and
+        within `_INDEX_REACH` cells of the segment a → b (xy): every face within that many cells of it,
+        wherever the cell borders lie."""
         i = self._azimuth_bin(phi)
         reach = range(-_INDEX_REACH, _INDEX_REACH + 1)
         cells = {(cx + dx, cy + dy) for cx, cy in self._cells(a, b) for dx in reach for dy in reach}
-        bins = {(i + di) % self.n_phi for di in (-1, 0, 1)}
+        k = self._bin_reach(sigma_phi)
+        bins = {(i + di) % self.n_phi for di in range(-k, k + 1)}
         ids = set().union(*(self.index.get((k, cx, cy), ()) for k in bins for cx, cy in cells))
         return [self.faces[k] for k in sorted(ids)]
 
@@ -247,7 +275,8 @@ class WallMap:
         n = pps_to_plane(obs.pps)[0]
         u = np.array([-n[1], n[0]]) / max(float(np.hypot(n[0], n[1])), 1e-12)
         s = (obs.points[:, :2] - obs.origin[:2]) @ u
-        return self.candidates(obs.pps[1], obs.origin[:2] + s.min() * u, obs.origin[:2] + s.max() * u)
+        a, b = obs.origin[:2] + s.min() * u, obs.origin[:2] + s.max() * u
+        return self.candidates(obs.pps[1], float(np.sqrt(obs.cov[1, 1])), a, b)
 
     # -- association and fusion ---------------------------------------------------------------------
     def integrate(self, obs: Observation) -> WallFace:
@@ -257,10 +286,10 @@ class WallMap:
         for face in self._observation_candidates(obs):
             self.comparisons += 1
             local = obs.at(face.origin)
-            if (
-                pps_mahalanobis_sq(local.pps, local.cov, face.local_mean, face.local_cov)
-                > self.config["gate_chi2"]
-            ):
+            gate = self._gate_sq(
+                local.pps, local.cov_fit, local.cov, face.local_mean, face.fit_cov, face.local_cov
+            )
+            if gate > self.config["gate_chi2"]:
                 continue
             if self._gap(face, face.along(obs.points)) > self.config["overlap_gap_m"]:
                 continue
@@ -276,21 +305,47 @@ class WallMap:
         self._register(best)
         return best
 
+    def _gate_sq(
+        self,
+        x: np.ndarray,
+        fit_x: np.ndarray,
+        cov_x: np.ndarray,
+        y: np.ndarray,
+        fit_y: np.ndarray,
+        cov_y: np.ndarray,
+    ) -> float:
+        """The χ² gate's squared Mahalanobis distance of two estimates of a wall (PPS mean, fit covariance,
+        whole covariance). Stationary pose errors count as independent: the whole covariances add.
+        Accumulating ones share the earlier error, so only the fit errors and the drift between the two
+        count (core.pose_uncertainty.random_walk_difference_covariance): two walls a drifting pose moved
+        together are not taken for one because each alone is uncertain."""
+        if not self.accumulating:
+            return float(pps_mahalanobis_sq(x, cov_x, y, cov_y))
+        S = random_walk_difference_covariance(fit_x, cov_x - fit_x, fit_y, cov_y - fit_y)
+        return float(pps_mahalanobis_sq(x, S, y, np.zeros((3, 3))))
+
     def _ends(self, face: WallFace) -> np.ndarray:
         return face.anchor + np.outer(face.s_range, face.direction)
 
     def merge_neighbours(self, face: WallFace) -> None:
         """Fuse into `face` every neighbour with the same orientation that passes the χ² gate against it and
         overlaps it (or leaves at most `overlap_gap_m`): two pieces of one wall face seen apart at first."""
-        for other in self.candidates(face.local_mean[1], *self._ends(face)):
+        for other in self.candidates(
+            face.local_mean[1], float(np.sqrt(face.local_cov[1, 1])), *self._ends(face)
+        ):
             if other.id == face.id or not np.isfinite(other.s_range[0]):
                 continue
             self.comparisons += 1
             mean, J = shift_pps_origin(other.local_mean, face.origin - other.origin)
-            if (
-                pps_mahalanobis_sq(face.local_mean, face.local_cov, mean, J @ other.local_cov @ J.T)
-                > self.config["gate_chi2"]
-            ):
+            gate = self._gate_sq(
+                face.local_mean,
+                face.fit_cov,
+                face.local_cov,
+                mean,
+                J @ other.fit_cov @ J.T,
+                J @ other.local_cov @ J.T,
+            )
+            if gate > self.config["gate_chi2"]:
                 continue
             if self._gap(face, face.along(self._ends(other))) > self.config["overlap_gap_m"]:
                 continue
@@ -311,10 +366,12 @@ class WallMap:
             for k in ("info", "fit_info", "pose_sum", "n"):
                 wa[k] = wa[k] + wb[k]
             wa["start"] = min(wa["start"], wb["start"])
-            closed_b = other.closed
+            closed_b, closed_fit_b = other.closed, other.closed_fit_info
         else:
             est_b = self._window_estimate(other)
             closed_b = est_b if other.closed is None else _fuse2(other.closed, est_b)
+            closed_fit_b = _add_info(other.closed_fit_info, wb["fit_info"])
+        face.closed_fit_info = _add_info(face.closed_fit_info, closed_fit_b)
         if closed_b is not None and face.closed is not None:
             # both pieces were seen along the same trajectory: their pose errors are shared, so merging
             # moves the mean but claims no information beyond the better of the two
@@ -352,6 +409,8 @@ class WallMap:
         if face.closed is not None:
             mean_c, J_c = shift_pps_origin(face.closed[0], delta)
             face.closed = (mean_c, J_c @ face.closed[1] @ J_c.T)
+        if face.closed_fit_info is not None:
+            face.closed_fit_info = J_inv.T @ face.closed_fit_info @ J_inv
         face.local_mean, J_m = shift_pps_origin(face.local_mean, delta)
         face.local_cov = J_m @ face.local_cov @ J_m.T
 
@@ -414,6 +473,7 @@ class WallMap:
         if obs.time - face.window["start"] > self.config["pose_correlation_s"]:
             est = self._window_estimate(face)
             face.closed = est if face.closed is None else _fuse2(face.closed, est)
+            face.closed_fit_info = _add_info(face.closed_fit_info, face.window["fit_info"])
             self._open_window(face, obs)
         else:
             self._add_to_window(face, obs)

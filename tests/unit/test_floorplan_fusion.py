@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipelines.core.plane_space import pps_to_plane
-from pipelines.floorplan.fusion import Observation, WallMap
+from pipelines.core.plane_space import azimuth_difference, pps_to_plane
+from pipelines.floorplan.fusion import Observation, WallMap, has_wall_evidence
 from tests.unit.test_floorplan_patches import defaults
 
 
@@ -63,13 +63,29 @@ def test_fusion_shrinks_the_fit_part_but_keeps_a_correlated_pose_error() -> None
     assert 0.049 < sd_corr < 0.052  # one shared pose error: √(0.05² + 0.01²/50)
 
 
-def test_candidates_come_from_neighbouring_bins_only() -> None:
+def test_candidates_come_from_the_bins_the_gate_reaches_only() -> None:
     m = WallMap(defaults())
     for k, phi in enumerate(np.linspace(-np.pi, np.pi, 24, endpoint=False)):
         m.integrate(obs(phi, -2.0, 0.0, k))
     assert len(m.faces) == 24
-    near = m.candidates(np.pi, np.array([2.0, 1.0]), np.array([2.0, -1.0]))  # the face x = 2 facing −x
-    assert 0 < len(near) <= 6
+    sigma = np.radians(1.0)
+    near = m.candidates(np.pi, sigma, np.array([2.0, 1.0]), np.array([2.0, -1.0]))  # the face x = 2 facing −x
+    reach = np.sqrt(16.27) * np.hypot(sigma, np.radians(8.0))  # the gate's reach in azimuth, 32.5°
+    gaps = [abs(azimuth_difference(f.local_mean[1], np.pi)) for f in near]
+    bins = np.ceil(reach / np.radians(15.0)) + 1  # its bins and the one it starts in
+    assert max(gaps) <= bins * np.radians(15.0) + 1e-9 < np.pi  # not every face: 60° at most
+    assert sum(g <= reach for g in gaps) == 5  # and every face within it: 0°, ±15°, ±30°
+
+
+def test_which_faces_are_compared_does_not_depend_on_the_bin_borders() -> None:
+    """A short patch 22° off a wall (a bay wall's corner) with its 6° azimuth std passes the gate; it must be
+    a candidate whichever side of a bin border the two fall in the world's yaw."""
+    for yaw in np.radians(np.arange(0.0, 30.0, 1.0)):
+        m = WallMap(defaults())
+        wall = m.integrate(obs(yaw, -2.0, 0.0, 0))
+        sigma = np.radians(6.0)
+        near = m.candidates(yaw + np.radians(22.0), sigma, np.array([-0.5, 1.0]), np.array([0.5, 1.0]))
+        assert wall.id in {f.id for f in near}
 
 
 def test_two_pieces_of_one_face_merge_once_they_grow_together() -> None:
@@ -124,3 +140,30 @@ def test_centrelines_merge_within_their_uncertainty_and_distinct_walls_stay_apar
     # A closet's front wall 0.6 m in front of the room's wall never merges with it, however uncertain.
     a.sigma, c = sigma, _Line(np.array([1.0, 0.0]), 0.675, 0.0, 3.0, 3.0, [], sigma)
     assert len(merge_lines([a, c], config)) == 2
+
+
+def _two_walls_under_a_shared_pose_error(accumulating: bool) -> int:
+    """Faces after a wall and its neighbour 0.3 m behind it (a closet's back wall) are seen, alternately,
+    through one large pose error (σ 0.25 m, as late in a drifting run) that moved both together, within
+    one `pose_correlation_s` window."""
+    m = WallMap(defaults(), accumulating_pose_errors=accumulating)
+    for k in range(6):
+        m.integrate(obs(0.3, -2.0, 0.5 * k, 2 * k, pose_sd=0.25))
+        m.integrate(obs(0.3, -2.3, 0.5 * k, 2 * k + 1, pose_sd=0.25))
+    return len(m.faces)
+
+
+def test_accumulating_pose_errors_keep_walls_one_drift_moved_together_apart() -> None:
+    assert _two_walls_under_a_shared_pose_error(accumulating=True) == 2
+    # counted as independent, the same errors open the gate to 4 × 0.35 m: the two walls become one
+    assert _two_walls_under_a_shared_pose_error(accumulating=False) == 1
+
+
+def test_a_face_with_fit_evidence_is_a_wall_however_uncertain_the_poses_left_it() -> None:
+    m = WallMap(defaults())
+    for k in range(5):
+        m.integrate(obs(0.3, -2.0, 10.0 * k, k, pose_sd=0.4))
+    face = next(iter(m.faces.values()))
+    face.z_range = [0.0, 2.5]  # the test's points lie at one height
+    assert np.sqrt(face.local_cov[2, 2]) > 0.15 > np.sqrt(face.fit_cov[2, 2])
+    assert has_wall_evidence(face, defaults())

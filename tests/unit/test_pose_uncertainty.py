@@ -18,7 +18,9 @@ from pipelines.core.pose_uncertainty import (
     nees,
     point_jacobian_point,
     point_jacobian_pose,
+    pose_errors_accumulate,
     propagate_point_covariance,
+    random_walk_difference_covariance,
     sample_poses,
 )
 from pipelines.core.se3 import (
@@ -177,3 +179,31 @@ def test_nees_is_chi2_6_for_consistent_errors() -> None:
     assert nees(T, truths, cov / 4).mean() == pytest.approx(24.0, rel=0.05)
     single = nees(T, truths[0], cov)
     assert single.shape == (1,) and single[0] == pytest.approx(e[0])
+
+
+def test_random_walk_difference_matches_monte_carlo() -> None:
+    """Two readings of one quantity through a random-walk error: e₂ = e₁ + w, fit errors independent."""
+    rng = np.random.default_rng(3)
+    P1, Q = np.diag([0.04, 0.01, 0.09]), np.diag([0.002, 0.001, 0.004])
+    F1, F2 = np.diag([1e-4, 2e-4, 1e-4]), np.diag([3e-4, 1e-4, 2e-4])
+    n = 200_000
+    e1 = rng.multivariate_normal(np.zeros(3), P1, n)
+    e2 = e1 + rng.multivariate_normal(np.zeros(3), Q, n)
+    a = e1 + rng.multivariate_normal(np.zeros(3), F1, n)
+    b = e2 + rng.multivariate_normal(np.zeros(3), F2, n)
+    S = random_walk_difference_covariance(F1, P1, F2, P1 + Q)
+    assert np.allclose(S, np.cov((a - b).T), atol=2e-4)
+    assert np.allclose(S, random_walk_difference_covariance(F2, P1 + Q, F1, P1))  # order does not matter
+
+
+def test_pose_errors_accumulate_only_where_the_covariance_grows() -> None:
+    rng = np.random.default_rng(0)
+    t = np.arange(300.0)
+    drifting = [
+        isotropic_pose_covariance(0.01 + 0.01 * np.sqrt(s), np.radians(0.3) * (1 + np.sqrt(s))) for s in t
+    ]
+    amcl = [isotropic_pose_covariance(0.05 * f, np.radians(2.0) * f) for f in rng.uniform(0.5, 1.5, len(t))]
+    assert pose_errors_accumulate(drifting)
+    assert not pose_errors_accumulate(amcl)
+    assert not pose_errors_accumulate([isotropic_pose_covariance(0.05, 0.03)] * 300)  # bounded, not growing
+    assert not pose_errors_accumulate([None] * 10)  # no covariances at all
