@@ -3,7 +3,8 @@
 Two faces are paired when their normals are opposite within `parallel_tol_deg`, they overlap along the
 wall, and the wall between them, t = (d_A − n_A·c) + (d_B − n_B·c) at a point c of the overlap, is
 consistent with [`thickness_min_m`, `thickness_max_m`] within 3σ; its variance σ² is propagated from both
-faces' PPS covariances (pipelines.core.plane_space.pps_depth_behind). The estimate is the posterior of
+faces' PPS covariances (pipelines.core.plane_space.pps_depth_behind), and σ must be smaller than the
+prior's (below): a pair of faces placed no surer than that measures nothing. The estimate is the posterior of
 the thickness under a uniform prior on that interval, N(t, σ²) truncated to it (a 2 cm measurement of a
 wall known to be at least 4 cm thick says "about 4 cm", it is not thrown away): its median, the estimate
 of least expected absolute error (the mean would push thin walls measured with a large σ thicker), and
@@ -64,6 +65,8 @@ def pair_thickness(a: WallFace, b: WallFace, config: dict) -> PairThickness | No
     tb, vb = pps_depth_behind(b.mean, b.cov, c)
     t, sd = ta + tb, float(np.sqrt(va + vb))
     lo_t, hi_t = config["thickness_min_m"], config["thickness_max_m"]
+    if sd >= (hi_t - lo_t) / np.sqrt(12.0):  # no surer than the uniform prior: it measures nothing
+        return None
     if not lo_t - PAIR_SIGMAS * sd <= t <= hi_t + PAIR_SIGMAS * sd:
         return None
     post = truncnorm((lo_t - t) / sd, (hi_t - t) / sd, loc=t, scale=sd)

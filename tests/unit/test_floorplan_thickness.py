@@ -50,3 +50,15 @@ def test_a_measurement_below_the_thinnest_wall_gives_the_truncated_posterior() -
     th = face_thickness([a, b], defaults())
     assert th[1].observed and defaults()["thickness_min_m"] < th[1].value < 0.08
     assert th[1].std < np.sqrt(2) * 0.02
+
+
+def test_faces_placed_no_surer_than_the_prior_measure_no_thickness() -> None:
+    # a 12 cm wall whose second face the poses left uncertain to ±15 cm: the pair's σ (15 cm) is wider than
+    # the uniform prior's on [thickness_min_m, thickness_max_m], so it says nothing and the wall stays
+    # unobserved (it had given a posterior median of ~0.2 m, flagged observed)
+    config = defaults()
+    prior = (config["thickness_max_m"] - config["thickness_min_m"]) / np.sqrt(12.0)
+    a = face(1, np.pi, -0.94, (-1.0, 1.0))
+    for sd, observed in ((0.5 * prior, True), (1.2 * prior, False)):
+        th = face_thickness([a, face(2, 0.0, 1.06, (-1.0, 1.0), sd=sd)], config)
+        assert th[1].observed is observed
