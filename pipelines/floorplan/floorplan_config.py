@@ -154,6 +154,12 @@ CONFIG: dict[str, Param] = {
     "opening_margin_m": Param(
         0.15, "depth this far behind a wall plane counts as seen through it (m)", bounds=NON_NEGATIVE
     ),
+    "opening_pose_sigmas": Param(
+        2.0,
+        "depth counts as seen through a wall only beyond opening_margin_m plus this many σ of where the"
+        " point lies across it (the frame's pose error at the point's range, the wall's offset σ)",
+        bounds=NON_NEGATIVE,
+    ),
     "opening_max_incidence_deg": Param(
         70.0, "invalid depth counts as a hole only at smaller incidence (deg)", bounds=Range(0, 90)
     ),

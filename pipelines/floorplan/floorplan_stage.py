@@ -106,7 +106,16 @@ class FloorplanBuilder:
             )
             for face in seen.values():
                 cast_votes(
-                    face, rays_w, ray_norm, T[:3, 3], depth, near, first, self._z_bounds(face), self.config
+                    face,
+                    rays_w,
+                    ray_norm,
+                    T[:3, 3],
+                    depth,
+                    near,
+                    first,
+                    self._z_bounds(face),
+                    self.config,
+                    cov if self.config["pose_uncertainty"] else None,
                 )
         self.tick("openings", t)
         self.frames += 1

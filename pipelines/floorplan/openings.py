@@ -2,9 +2,10 @@
 
 Every sample ray of a frame that meets a face's plane inside its known extent votes in the face's (s, z)
 grid: *surface* when the measured depth is at the plane, *hole* when it lies more than
-`opening_margin_m` behind it across the plane (an open door, the next room) or is invalid while the plane is
-in range and seen at a moderate incidence (glass, outside), no known wall crosses the ray in front of the
-plane (`first_wall_hit`), and every valid depth around it lies behind the plane too (a
+`opening_margin_m` plus `opening_pose_sigmas` σ behind it across the plane (an open door, the next room; σ:
+where the frame's pose error and the face's may put the point, `across_plane_sigma`) or is invalid while
+the plane is in range and seen at a moderate incidence (glass, outside), no known wall crosses the ray in
+front of the plane (`first_wall_hit`), and every valid depth around it lies behind the plane too (a
 dropout next to valid depth at or in front of the plane is the sensor failing on a dark or shiny wall or
 an occluder, not a hole; invalid depth in the image's never-valid border is outside the sensor's field of
 view); a depth in front (an occluder) does not vote. At the end, cells with enough votes and a large hole
@@ -134,11 +135,14 @@ def cast_votes(
     first_hit: np.ndarray,
     z_bounds: tuple[float, float],
     config: dict,
+    cov_pose: np.ndarray | None = None,
 ) -> None:
     """Vote with one frame's sample rays (N, 3 world directions of z = 1 camera rays) and their lengths
     (N,), raw depths (N,) and nearest depths around each sample (N,, from nearest_around). A ray through
     the plane whose depth ends beyond it at most `door_free_height_m` above the floor (z_bounds[0]) also
-    votes floor seen: the floor of the next room, or things on it, seen through a doorway."""
+    votes floor seen: the floor of the next room, or things on it, seen through a doorway. `cov_pose`: the
+    frame's 6×6 pose covariance (None: exact), which widens what counts as behind the plane
+    (`across_plane_sigma`)."""
     n, d = face.normal, face.mean[2]
     denom = rays_w @ n
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -165,7 +169,12 @@ def cast_votes(
     band = config["level_band_m"]
     level = (z_seen < z_bounds[0] + band) | (z_seen > z_bounds[1] - band)
     surface = valid & (np.abs(D - tt) < margin) & ~level
-    behind = valid & ((D - tt) * -denom[idx] > margin)
+    D0 = np.where(valid, D, 0.0)
+    sigma = across_plane_sigma(D0[:, None] * rays_w[idx], n, cov_pose, float(face.local_cov[2, 2]))
+    depth_behind = (D - tt) * -denom[idx]
+    # free space at floor level through the plane (a doorway): the floor or things on it, far behind
+    floor_seen = valid & (depth_behind > margin) & (z_seen < z_bounds[0] + config["door_free_height_m"])
+    behind = valid & (depth_behind > margin + config["opening_pose_sigmas"] * sigma) | floor_seen
     glass = (
         ~valid
         & (cos_inc[idx] > np.cos(np.radians(config["opening_max_incidence_deg"])))
@@ -173,8 +182,21 @@ def cast_votes(
         & (first_hit[idx] > tt - margin)
     )
     vote = surface | behind | glass
-    floor_seen = behind & (z_seen < z_bounds[0] + config["door_free_height_m"])
     face.votes.add(s[vote], x[vote, 2], (behind | glass)[vote], floor_seen[vote])
+
+
+def across_plane_sigma(
+    offsets: np.ndarray, n: np.ndarray, cov_pose: np.ndarray | None, face_var: float
+) -> np.ndarray:
+    """Std (m) of where points seen at `offsets` (N, 3, world vectors from the camera) lie across a plane
+    of normal n: the frame's pose error moves each by δt + δφ × a (its across-plane part n·δt + (a × n)·δφ,
+    a lever arm that grows with the range) and the plane itself is placed to within its offset variance. A
+    point near a corner of the room, turned by a few degrees of heading error, lands behind the wall next to
+    it: without this it voted a hole there."""
+    if cov_pose is None:
+        return np.full(len(offsets), np.sqrt(face_var))
+    J = np.concatenate([np.broadcast_to(n, offsets.shape), np.cross(offsets, n)], axis=1)
+    return np.sqrt(np.einsum("ij,jk,ik->i", J, cov_pose, J) + face_var)
 
 
 def first_wall_hit(

@@ -7,11 +7,13 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 
 from pipelines.core.plane_space import plane_to_pps
 from pipelines.floorplan.fusion import WallFace
 from pipelines.floorplan.openings import (
     VoteGrid,
+    across_plane_sigma,
     cast_votes,
     classify,
     extract_openings,
@@ -24,6 +26,9 @@ from tests.unit.test_floorplan_patches import CAMERA, R_LOOK_Y, defaults
 
 FLOOR_SIGMA = 0.01  # the floor height's std of a synthetic scan (measured 0.006–0.012 m)
 LEVEL_BAND = 0.12  # cast_votes casts no surface vote this close to the floor (floor + 0.02 + level_band_m)
+
+
+FACE_COV = np.diag([1e-6, 1e-6, 0.01**2])  # a wall placed to 1 cm
 
 
 def grid_with_hole(
@@ -173,7 +178,7 @@ def test_the_dead_border_of_a_depth_image_is_no_evidence() -> None:
 def test_invalid_depth_votes_hole_inside_the_view_and_nothing_in_its_dead_border() -> None:
     cfg = defaults(sample_width=CAMERA.width)
     pps = plane_to_pps(np.array([0.0, -1.0, 0.0]), 0.0)  # the wall y = 3 (offset 0 from its anchor)
-    face = WallFace(1, np.array([0.0, 3.0]), pps, np.eye(3), [-2.0, 2.0], [0.0, 2.5], votes=VoteGrid(0.05))
+    face = WallFace(1, np.array([0.0, 3.0]), pps, FACE_COV, [-2.0, 2.0], [0.0, 2.5], votes=VoteGrid(0.05))
     rays = grid_rays(CAMERA, 1).reshape(-1, 3)
     centre = np.array([0.0, 0.0, 1.2])
     depth = np.full((CAMERA.height, CAMERA.width), 3.0, np.float32)  # the wall seen head-on
@@ -203,7 +208,7 @@ def test_surface_voted_at_the_foot_of_a_doorway_is_the_floor_not_a_sill() -> Non
 def wall_face(y: float, s_range: tuple[float, float]) -> WallFace:
     """The wall y = `y` facing the origin (−y normal), s measured along it from x = 0, z 0–2.5 m."""
     pps = plane_to_pps(np.array([0.0, -1.0, 0.0]), 0.0)
-    return WallFace(1, np.array([0.0, y]), pps, np.eye(3), list(s_range), [0.0, 2.5], votes=VoteGrid(0.05))
+    return WallFace(1, np.array([0.0, y]), pps, FACE_COV, list(s_range), [0.0, 2.5], votes=VoteGrid(0.05))
 
 
 def test_invalid_depth_behind_a_known_wall_in_front_is_that_wall_not_glass() -> None:
@@ -248,3 +253,36 @@ def test_an_opening_exactly_the_minimum_wide_is_kept_wherever_it_lies_on_the_gri
         s = (k * 0.05, (k + 8) * 0.05)
         (box,) = extract_openings(grid_with_hole(s, (0.9, 2.1)), 0.0, cfg)
         assert abs(box.s1 - box.s0 - 0.4) < 1e-9
+
+
+def test_a_heading_error_that_turns_a_corner_behind_the_wall_votes_no_hole() -> None:
+    # the side wall x = 3 meets the wall y = 3 at a corner; a camera at (0, 0, 1.2) sees the side wall at
+    # y = 2.9 (10 cm in front of the corner) through a heading 6° off: turned by it, that point lies 0.2 m
+    # behind the wall's plane, beyond the 0.15 m margin. With exact poses that reads as a hole; with the
+    # frame's heading σ of 4° it lies within 2σ of the plane across it, and votes nothing
+    cfg = defaults()
+    yaw = np.radians(6.0)
+    R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    a = R @ np.array([3.0, 2.9, 0.0])  # where the wrong heading puts the point seen from the camera
+    assert a[1] > 3.0 + cfg["opening_margin_m"]
+    depth, ray = np.array([a[1]]), (a / a[1])[None]  # z = 1 rays: the depth is along the camera's y
+    cov = np.diag([0.05**2] * 3 + [np.radians(0.5) ** 2] * 2 + [np.radians(4.0) ** 2])
+    holes = []
+    for c in (None, cov):
+        face = wall_face(3.0, (-5.0, 5.0))
+        cast_votes(face, ray, np.array([np.linalg.norm(ray)]), np.array([0.0, 0.0, 1.2]), depth,
+                   np.full(1, np.inf), np.full(1, np.inf), (0.0, 2.6), cfg, c)  # fmt: skip
+        holes.append(int(face.votes.counts[1].sum()))
+    assert holes == [1, 0]
+
+
+def test_the_across_plane_sigma_matches_monte_carlo() -> None:
+    rng = np.random.default_rng(1)
+    cov = np.diag(
+        [0.04**2, 0.03**2, 0.01**2, np.radians(0.5) ** 2, np.radians(0.5) ** 2, np.radians(3.0) ** 2]
+    )
+    n, a = np.array([0.0, -1.0, 0.0]), np.array([[1.5, 2.5, 0.4]])
+    xi = rng.multivariate_normal(np.zeros(6), cov, 100_000)
+    moved = a + xi[:, :3] + np.cross(xi[:, 3:], a)  # δt + δφ × a
+    expected = np.sqrt(np.var(moved @ n) + 0.02**2)
+    assert across_plane_sigma(a, n, cov, 0.02**2)[0] == pytest.approx(expected, rel=0.01)
