@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from pipelines.core.se3 import hat
 from pipelines.floorplan.fusion import WallFace
 
 
@@ -169,12 +170,17 @@ def cast_votes(
     band = config["level_band_m"]
     level = (z_seen < z_bounds[0] + band) | (z_seen > z_bounds[1] - band)
     surface = valid & (np.abs(D - tt) < margin) & ~level
-    D0 = np.where(valid, D, 0.0)
-    sigma = across_plane_sigma(D0[:, None] * rays_w[idx], n, cov_pose, float(face.local_cov[2, 2]))
-    depth_behind = (D - tt) * -denom[idx]
+    depth_behind = np.where(valid, (D - tt) * -denom[idx], -np.inf)
+    beyond = np.flatnonzero(depth_behind > margin)  # the only rays whose σ matters
     # free space at floor level through the plane (a doorway): the floor or things on it, far behind
-    floor_seen = valid & (depth_behind > margin) & (z_seen < z_bounds[0] + config["door_free_height_m"])
-    behind = valid & (depth_behind > margin + config["opening_pose_sigmas"] * sigma) | floor_seen
+    floor_seen = np.zeros(len(idx), bool)
+    floor_seen[beyond] = z_seen[beyond] < z_bounds[0] + config["door_free_height_m"]
+    sigma = across_plane_sigma(
+        D[beyond, None] * rays_w[idx[beyond]], n, cov_pose, float(face.local_cov[2, 2])
+    )
+    behind = np.zeros(len(idx), bool)
+    behind[beyond] = depth_behind[beyond] > margin + config["opening_pose_sigmas"] * sigma
+    behind |= floor_seen
     glass = (
         ~valid
         & (cos_inc[idx] > np.cos(np.radians(config["opening_max_incidence_deg"])))
@@ -195,8 +201,11 @@ def across_plane_sigma(
     it: without this it voted a hole there."""
     if cov_pose is None:
         return np.full(len(offsets), np.sqrt(face_var))
-    J = np.concatenate([np.broadcast_to(n, offsets.shape), np.cross(offsets, n)], axis=1)
-    return np.sqrt(np.einsum("ij,jk,ik->i", J, cov_pose, J) + face_var)
+    B = -hat(n)  # a × n = B a
+    var_t = n @ cov_pose[:3, :3] @ n + face_var
+    g = B.T @ cov_pose[3:, :3] @ n  # cross term: 2 (B a)ᵀ Σ_φt n = 2 g·a
+    H = B.T @ cov_pose[3:, 3:] @ B
+    return np.sqrt(var_t + 2.0 * offsets @ g + np.einsum("ij,jk,ik->i", offsets, H, offsets))
 
 
 def first_wall_hit(
