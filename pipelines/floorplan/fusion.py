@@ -286,9 +286,8 @@ class WallMap:
         for face in self._observation_candidates(obs):
             self.comparisons += 1
             local = obs.at(face.origin)
-            gate = self._gate_sq(
-                local.pps, local.cov_fit, local.cov, face.local_mean, face.fit_cov, face.local_cov
-            )
+            fits = (local.cov_fit, face.fit_cov) if self.accumulating else None
+            gate = self._gate_sq(local.pps, local.cov, face.local_mean, face.local_cov, fits)
             if gate > self.config["gate_chi2"]:
                 continue
             if self._gap(face, face.along(obs.points)) > self.config["overlap_gap_m"]:
@@ -308,19 +307,20 @@ class WallMap:
     def _gate_sq(
         self,
         x: np.ndarray,
-        fit_x: np.ndarray,
         cov_x: np.ndarray,
         y: np.ndarray,
-        fit_y: np.ndarray,
         cov_y: np.ndarray,
+        fits: tuple[np.ndarray, np.ndarray] | None,
     ) -> float:
-        """The χ² gate's squared Mahalanobis distance of two estimates of a wall (PPS mean, fit covariance,
-        whole covariance). Stationary pose errors count as independent: the whole covariances add.
-        Accumulating ones share the earlier error, so only the fit errors and the drift between the two
-        count (core.pose_uncertainty.random_walk_difference_covariance): two walls a drifting pose moved
-        together are not taken for one because each alone is uncertain."""
-        if not self.accumulating:
+        """The χ² gate's squared Mahalanobis distance of two estimates of a wall (PPS means, whole
+        covariances, and under accumulating errors their fit covariances `fits`; None otherwise, as each
+        costs a matrix inverse per comparison). Stationary pose errors count as independent: the whole
+        covariances add. Accumulating ones share the earlier error, so only the fit errors and the drift
+        between the two count (core.pose_uncertainty.random_walk_difference_covariance): two walls a
+        drifting pose moved together are not taken for one because each alone is uncertain."""
+        if fits is None:
             return float(pps_mahalanobis_sq(x, cov_x, y, cov_y))
+        fit_x, fit_y = fits
         S = random_walk_difference_covariance(fit_x, cov_x - fit_x, fit_y, cov_y - fit_y)
         return float(pps_mahalanobis_sq(x, S, y, np.zeros((3, 3))))
 
@@ -339,11 +339,10 @@ class WallMap:
             mean, J = shift_pps_origin(other.local_mean, face.origin - other.origin)
             gate = self._gate_sq(
                 face.local_mean,
-                face.fit_cov,
                 face.local_cov,
                 mean,
-                J @ other.fit_cov @ J.T,
                 J @ other.local_cov @ J.T,
+                (face.fit_cov, J @ other.fit_cov @ J.T) if self.accumulating else None,
             )
             if gate > self.config["gate_chi2"]:
                 continue
