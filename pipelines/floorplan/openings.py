@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from pipelines.core.se3 import hat
+from pipelines.core.pose_uncertainty import point_jacobian_pose
 from pipelines.floorplan.fusion import WallFace
 
 
@@ -201,11 +201,8 @@ def across_plane_sigma(
     it: without this it voted a hole there."""
     if cov_pose is None:
         return np.full(len(offsets), np.sqrt(face_var))
-    B = -hat(n)  # a × n = B a
-    var_t = n @ cov_pose[:3, :3] @ n + face_var
-    g = B.T @ cov_pose[3:, :3] @ n  # cross term: 2 (B a)ᵀ Σ_φt n = 2 g·a
-    H = B.T @ cov_pose[3:, 3:] @ B
-    return np.sqrt(var_t + 2.0 * offsets @ g + np.einsum("ij,jk,ik->i", offsets, H, offsets))
+    across = n @ point_jacobian_pose(np.eye(4), offsets)  # (N, 6): ∂(n·p)/∂ξ, the offsets in world axes
+    return np.sqrt(np.einsum("ij,jk,ik->i", across, cov_pose, across) + face_var)
 
 
 def first_wall_hit(

@@ -33,7 +33,7 @@ from shapely.ops import polygonize, unary_union
 
 from pipelines.floorplan.fusion import WallFace
 from pipelines.floorplan.openings import SIZE_TOL_M, OpeningBox, classify
-from pipelines.floorplan.thickness import Thickness, weighted_thickness
+from pipelines.floorplan.thickness import Thickness, thickness_prior_sigma, weighted_thickness
 
 _MIN_CORNER_SIN = np.sin(np.radians(20.0))  # walls meeting at a smaller angle do not form corners
 _NODE_TOL_M = 0.02
@@ -120,7 +120,7 @@ def _face_line(face: WallFace, th: Thickness, config: dict) -> _Line:
     off = face.mean[2] - th.value / 2
     ends = face.anchor + np.outer(face.s_range, face.direction)
     t = np.sort(ends @ u)
-    prior = (config["thickness_max_m"] - config["thickness_min_m"]) / np.sqrt(12.0)
+    prior = thickness_prior_sigma(config)
     sigma = float(np.hypot(np.sqrt(face.local_cov[2, 2]), (th.std if th.observed else prior) / 2))
     return _Line(u, off, float(t[0]), float(t[1]), float(face.frames * (t[1] - t[0])), [(face, th)], sigma)
 

@@ -47,6 +47,12 @@ class Thickness:
     pairs: tuple[PairThickness, ...] = ()
 
 
+def thickness_prior_sigma(config: dict) -> float:
+    """Std of the uniform thickness prior on [`thickness_min_m`, `thickness_max_m`]: what is known of a
+    wall's thickness before two faces measure it."""
+    return (config["thickness_max_m"] - config["thickness_min_m"]) / np.sqrt(12.0)
+
+
 def pair_thickness(a: WallFace, b: WallFace, config: dict) -> PairThickness | None:
     """The thickness of the wall whose faces are a and b over their overlap, or None when they do not pair."""
     if abs(azimuth_difference(a.mean[1], b.mean[1] + np.pi)) > np.radians(config["parallel_tol_deg"]):
@@ -65,7 +71,7 @@ def pair_thickness(a: WallFace, b: WallFace, config: dict) -> PairThickness | No
     tb, vb = pps_depth_behind(b.mean, b.cov, c)
     t, sd = ta + tb, float(np.sqrt(va + vb))
     lo_t, hi_t = config["thickness_min_m"], config["thickness_max_m"]
-    if sd >= (hi_t - lo_t) / np.sqrt(12.0):  # no surer than the uniform prior: it measures nothing
+    if sd >= thickness_prior_sigma(config):  # no surer than the uniform prior: it measures nothing
         return None
     if not lo_t - PAIR_SIGMAS * sd <= t <= hi_t + PAIR_SIGMAS * sd:
         return None
