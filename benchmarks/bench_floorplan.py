@@ -35,6 +35,7 @@ MOVED = ("world_offset_m=[25.0, -18.0]", "world_yaw_deg=37.0")
 INVARIANCE_TOL = 0.02
 FRAMES = int(os.environ.get("SEMMAP_BENCH_FP_FRAMES", 300))
 SPEED_FRAMES = int(os.environ.get("SEMMAP_BENCH_FP_SPEED_FRAMES", 100))
+ABLATION_SEEDS = SEEDS  # the drifting-pose ablations run on as many seeds as the accuracy suites
 ABLATIONS = {
     "sigma-fp": [],
     "exact-poses": ["pose_uncertainty=false"],
@@ -259,18 +260,22 @@ def _suite(
 
 
 def _ablations(work: Path, presets: tuple[str, ...]) -> dict:
-    """Walls F1@0.5 of the stage and its ablations on seed 0 of presets, drifting and amcl-like poses."""
+    """Walls F1@0.5 of the stage and its ablations: drifting poses on seeds `ABLATION_SEEDS` of presets (one
+    seed alone decides by a wall or two: on seed 0 of the realistic suite equal weights led, on seeds 1-2
+    Sigma-FP did), amcl-like poses on seed 0 for reference. Per-scan figures are kept next to the means."""
     abl: dict = {}
-    for poses in ("drifting", "amcl-like"):
+    for poses, seeds in (("drifting", ABLATION_SEEDS), ("amcl-like", (0,))):
         for name, sets in ABLATIONS.items():
-            f1 = []
+            f1 = {}
             for preset in presets:
-                tag = "amcl" if poses == "amcl-like" else poses  # amcl-like: the accuracy suite's scan
-                scan = _synth(work / f"{preset}-0-{tag}", preset, 0, poses, FRAMES)
-                out = work / f"out-{preset}-0-{poses}-{name}"
-                _child("floorplan", str(scan), str(out), *sets)
-                f1.append(_evaluate(out, scan)["walls"]["f1_50"] or 0.0)  # None: no wall predicted
-            abl[f"{poses}.{name}.walls_f1_50"] = float(np.mean(f1))
+                for seed in seeds:
+                    tag = "amcl" if poses == "amcl-like" else poses  # amcl-like: the accuracy suite's scan
+                    scan = _synth(work / f"{preset}-{seed}-{tag}", preset, seed, poses, FRAMES)
+                    out = work / f"out-{preset}-{seed}-{poses}-{name}"
+                    _child("floorplan", str(scan), str(out), *sets)
+                    f1[f"{preset}-{seed}"] = _evaluate(out, scan)["walls"]["f1_50"] or 0.0  # None: no wall
+            abl[f"{poses}.{name}.walls_f1_50"] = float(np.mean(list(f1.values())))
+            abl[f"{poses}.{name}.walls_f1_50_by_scan"] = f1
     abl["drifting.sigma_fp_beats_both"] = bool(
         abl["drifting.sigma-fp.walls_f1_50"]
         > max(abl["drifting.exact-poses.walls_f1_50"], abl["drifting.equal-weights.walls_f1_50"])
