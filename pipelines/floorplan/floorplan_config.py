@@ -208,6 +208,18 @@ CONFIG: dict[str, Param] = {
     "snap_m": Param(
         0.5, "an endpoint moves to a wall–wall intersection at most this far back (m)", bounds=NON_NEGATIVE
     ),
+    "corner_patch_margin_m": Param(
+        0.2,
+        "a glimpse whose middle lies within half its length plus this of the corner its two bounding walls"
+        " make straddles that corner: no wall (m)",
+        bounds=NON_NEGATIVE,
+    ),
+    "glimpse_full_height_tol_m": Param(
+        0.3,
+        "a glimpse seen to within this of floor and ceiling runs full height and may end on another such"
+        " glimpse (a bay's front between its sides; m)",
+        bounds=NON_NEGATIVE,
+    ),
     "extend_m": Param(
         1.5, "an endpoint extends to a wall–wall intersection at most this far (m)", bounds=NON_NEGATIVE
     ),

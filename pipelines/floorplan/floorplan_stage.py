@@ -172,8 +172,8 @@ class FloorplanBuilder:
         t = time.perf_counter()
         faces = [f for f in self.map.faces.values() if has_wall_evidence(f, self.config)]
         glimpses = [f for f in self.map.faces.values() if is_glimpse(f, self.config)]
-        faces += bounded_glimpses(faces, glimpses, self.config)
         floor, ceiling = self.floor_ceiling()
+        faces += bounded_glimpses(faces, glimpses, self.config, (floor, ceiling))
         thickness = face_thickness(faces, self.config)
         openings = {f.id: extract_openings(f.votes, floor, self.config) for f in faces if f.votes is not None}
         self.floor_std = self.floor_sigma(floor)

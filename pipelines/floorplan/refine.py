@@ -259,29 +259,46 @@ def _beside(line: _Line, others: list[_Line], dist: float) -> bool:
     return False
 
 
-def bounded_glimpses(walls: list[WallFace], glimpses: list[WallFace], config: dict) -> list[WallFace]:
+def bounded_glimpses(
+    walls: list[WallFace], glimpses: list[WallFace], config: dict, levels: tuple[float, float] | None = None
+) -> list[WallFace]:
     """The glimpsed faces (fusion.is_glimpse) that span between two walls (`walls`: faces with the evidence
     of their own): each end meets a wall at a corner or T-junction within `snap_m`, and those two walls
-    do not meet each other near it (a patch straddling their corner is no wall); not one beside a wall
-    (`_beside`, within `thickness_max_m`: that wall's face seen badly). A closet's side wall seen
-    in two frames through its door runs from the back wall to the front one; furniture faces stand free or
-    touch one wall with one end. Lines use the default thickness (none is paired yet)."""
+    do not meet each other near it (a patch straddling their corner is no wall: its middle lies within
+    half its length plus `corner_patch_margin_m` of their corner); not one beside a wall (`_beside`,
+    within `thickness_max_m`: that wall's face seen badly). A closet's side wall seen in two frames
+    through its door runs from the back wall to the front one; furniture faces stand free or touch one
+    wall with one end. A glimpse that runs from floor to ceiling (`levels`, within
+    `glimpse_full_height_tol_m`: furniture stops short of the ceiling) may also end on another such
+    glimpse: a bay's front between its two sides, each seen once. Lines use the default thickness (none
+    is paired yet)."""
     default = Thickness(config["default_thickness_m"], float("nan"), False)
     lines = [_face_line(f, default, config) for f in walls]
+    glimpse_lines = [_face_line(f, default, config) for f in glimpses]
+    full = [_full_height(f, levels, config["glimpse_full_height_tol_m"]) for f in glimpses]
     reach = config["snap_m"]
     out = []
-    for f in glimpses:
-        g = _face_line(f, default, config)
+    for i, (f, g) in enumerate(zip(glimpses, glimpse_lines, strict=True)):
         if _beside(g, lines, config["thickness_max_m"]):
             continue
-        a, b = _end_meets(g, g.t0, lines, reach), _end_meets(g, g.t1, lines, reach)
+        bounds = lines + [h for j, h in enumerate(glimpse_lines) if full[i] and full[j] and j != i]
+        a, b = _end_meets(g, g.t0, bounds, reach), _end_meets(g, g.t1, bounds, reach)
         if a is None or b is None or a is b:
             continue
         corner = _intersection(a, b)
         mid = g.point(0.5 * (g.t0 + g.t1))
-        if corner is None or np.linalg.norm(corner - mid) > 0.5 * (g.t1 - g.t0) + reach:
+        if (
+            corner is None
+            or np.linalg.norm(corner - mid) > 0.5 * (g.t1 - g.t0) + config["corner_patch_margin_m"]
+        ):
             out.append(f)
     return out
+
+
+def _full_height(face: WallFace, levels: tuple[float, float] | None, tol: float) -> bool:
+    """Whether the face was seen from within `tol` of the floor to within `tol` of the ceiling (`levels`;
+    None: unknown, never)."""
+    return levels is not None and face.z_range[0] <= levels[0] + tol and face.z_range[1] >= levels[1] - tol
 
 
 def split_at_junctions(lines: list[_Line], config: dict) -> list[tuple[_Line, float, float]]:

@@ -45,3 +45,36 @@ def test_a_glimpse_is_a_wall_when_it_spans_between_two_walls() -> None:
     glimpses = [side, furniture, chord, beside]
     assert all(is_glimpse(g, config) for g in glimpses)
     assert [f.id for f in bounded_glimpses(walls, glimpses, config)] == [10]
+
+
+def _segment_face(fid: int, p: tuple[float, float], q: tuple[float, float], inside: tuple[float, float]):
+    """A glimpsed face (2 frames) on the segment p → q, its normal towards the point `inside`."""
+    p_, q_ = np.asarray(p, float), np.asarray(q, float)
+    v = (q_ - p_) / np.linalg.norm(q_ - p_)
+    n = np.array([-v[1], v[0]])
+    n = n if n @ (np.asarray(inside) - p_) > 0 else -n
+    d = float(n @ p_)
+    u = np.array([-n[1], n[0]])
+    s = sorted(float((x - n * d) @ u) for x in (p_, q_))
+    return replace(face(fid, float(np.arctan2(n[1], n[0])), d, tuple(s)), frames=2)
+
+
+def test_a_bay_seen_once_is_walls_when_its_glimpses_run_floor_to_ceiling() -> None:
+    config = defaults()
+    # The exterior wall y = 0 (room at y > 0) broken by a bay: sides (2, 0) → (2.5, −0.8) and
+    # (4, 0) → (3.5, −0.8), front y = −0.8 from x = 2.5 to 3.5; the sides' lines meet at (3, −1.6), 0.8 m
+    # behind the front's middle: farther than half its length plus corner_patch_margin_m, so no corner patch.
+    walls = [face(1, np.pi / 2, 0.0, (-2.0, 0.0)), face(2, np.pi / 2, 0.0, (-6.0, -4.0))]
+    bay = [
+        _segment_face(10, (2.0, 0.0), (2.5, -0.8), (3.0, -0.4)),
+        _segment_face(11, (2.5, -0.8), (3.5, -0.8), (3.0, -0.4)),
+        _segment_face(12, (4.0, 0.0), (3.5, -0.8), (3.0, -0.4)),
+    ]
+    assert all(is_glimpse(g, config) for g in bay)
+    levels = (0.0, 2.5)  # the faces' z range is 0 … 2.5: floor to ceiling
+    assert [f.id for f in bounded_glimpses(walls, bay, config, levels)] == [10, 11, 12]
+    # the same chain stopping 0.6 m below the ceiling (a wardrobe's sides and front): nothing vouches
+    low = [replace(g, z_range=[0.0, 1.9]) for g in bay]
+    assert bounded_glimpses(walls, low, config, levels) == []
+    # without the floor and ceiling heights only glimpses ending on walls count
+    assert bounded_glimpses(walls, bay, config) == []
