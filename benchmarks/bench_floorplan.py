@@ -29,6 +29,9 @@ SEEDS = (0, 1, 2)
 # The realistic suite also holds seeds 3-4, never looked at while its method was developed (issue 18's
 # must-show names >= 3 layouts x 3 seeds): its defaults were chosen on seeds 0-2.
 LARGE_SEEDS = (0, 1, 2, 3, 4)
+# Seeds 5-6 were generated after d0deca8's choices and are reported apart, outside the targets: the
+# method's level on layouts no default was chosen on (seeds 3-4 have been studied since).
+FRESH_SEEDS = (5, 6)
 # the realistic suite's world frames: the layout's own (origin at a footprint corner), and the same scans
 # moved by (25, −18) m and turned 37° (the invariance check: every metric within INVARIANCE_TOL)
 MOVED = ("world_offset_m=[25.0, -18.0]", "world_yaw_deg=37.0")
@@ -331,6 +334,8 @@ def run() -> dict:
     result["realistic_moved"] = _accuracy(moved, LARGE_TARGETS)[0]
     result["realistic_seeds_0_2"] = _accuracy([r for r in large if r["seed"] in SEEDS], LARGE_TARGETS)[0]
     result["realistic_seeds_3_4"] = _accuracy([r for r in large if r["seed"] not in SEEDS], LARGE_TARGETS)[0]
+    fresh = _suite(work, LARGE_PRESETS, FRESH_SEEDS)
+    result["realistic_fresh_seeds_5_6"] = _accuracy(fresh, LARGE_TARGETS)[0]
     result["realistic_per_scan"] = {
         r["scan"]: {
             k: r[k] for k in ("walls.f1_50", "doors.f1_50", "windows.f1_50", "rooms.f1", "nees_ratio")
