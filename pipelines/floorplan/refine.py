@@ -276,12 +276,13 @@ def bounded_glimpses(
     lines = [_face_line(f, default, config) for f in walls]
     glimpse_lines = [_face_line(f, default, config) for f in glimpses]
     full = [_full_height(f, levels, config["glimpse_full_height_tol_m"]) for f in glimpses]
+    full_lines = [(j, h) for j, h in enumerate(glimpse_lines) if full[j]]
     reach = config["snap_m"]
     out = []
     for i, (f, g) in enumerate(zip(glimpses, glimpse_lines, strict=True)):
         if _beside(g, lines, config["thickness_max_m"]):
             continue
-        bounds = lines + [h for j, h in enumerate(glimpse_lines) if full[i] and full[j] and j != i]
+        bounds = lines + [h for j, h in full_lines if j != i] if full[i] else lines
         a, b = _end_meets(g, g.t0, bounds, reach), _end_meets(g, g.t1, bounds, reach)
         if a is None or b is None or a is b:
             continue

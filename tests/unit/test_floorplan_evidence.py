@@ -24,6 +24,18 @@ def test_evidence_is_area_and_placement_not_the_frame_count() -> None:
     assert not has_wall_evidence(glimpse, config) and is_glimpse(glimpse, config)
 
 
+def _segment_face(fid: int, p: tuple[float, float], q: tuple[float, float], inside: tuple[float, float]):
+    """A glimpsed face (2 frames) on the segment p → q, its normal towards the point `inside`."""
+    p_, q_ = np.asarray(p, float), np.asarray(q, float)
+    v = (q_ - p_) / np.linalg.norm(q_ - p_)
+    n = np.array([-v[1], v[0]])
+    n = n if n @ (np.asarray(inside) - p_) > 0 else -n
+    d = float(n @ p_)
+    u = np.array([-n[1], n[0]])
+    s = sorted(float((x - n * d) @ u) for x in (p_, q_))
+    return replace(face(fid, float(np.arctan2(n[1], n[0])), d, tuple(s)), frames=2)
+
+
 def test_a_glimpse_is_a_wall_when_it_spans_between_two_walls() -> None:
     config = defaults()
     # A 4 × 2 m room corner: back wall y = 2, closet front wall y = 1.2, left x = 0, right x = 4.
@@ -36,27 +48,11 @@ def test_a_glimpse_is_a_wall_when_it_spans_between_two_walls() -> None:
     two = {"frames": 2}
     side = replace(face(10, 0.0, 1.0, (1.25, 1.95)), **two)  # closet side x = 1, back to front wall
     furniture = replace(face(11, 0.0, 3.0, (0.0, 0.5)), **two)  # free-standing, 0.7 m from any wall
-    n = np.array([-1.0, -1.0]) / np.sqrt(2.0)
-    d = float(n @ [3.8, 1.8])  # a patch straddling the corner (4, 2), from (3.6, 2.0) to (4.0, 1.6)
-    u = np.array([-n[1], n[0]])
-    s = sorted(float((p - n * d) @ u) for p in (np.array([3.6, 2.0]), np.array([4.0, 1.6])))
-    chord = replace(face(12, float(np.arctan2(n[1], n[0])), d, tuple(s)), **two)
+    chord = _segment_face(12, (3.6, 2.0), (4.0, 1.6), (3.0, 1.0))  # a patch straddling the corner (4, 2)
     beside = replace(face(13, -np.pi / 2, -1.9, (0.1, 3.9)), **two)  # 10 cm in front of the back wall
     glimpses = [side, furniture, chord, beside]
     assert all(is_glimpse(g, config) for g in glimpses)
     assert [f.id for f in bounded_glimpses(walls, glimpses, config)] == [10]
-
-
-def _segment_face(fid: int, p: tuple[float, float], q: tuple[float, float], inside: tuple[float, float]):
-    """A glimpsed face (2 frames) on the segment p → q, its normal towards the point `inside`."""
-    p_, q_ = np.asarray(p, float), np.asarray(q, float)
-    v = (q_ - p_) / np.linalg.norm(q_ - p_)
-    n = np.array([-v[1], v[0]])
-    n = n if n @ (np.asarray(inside) - p_) > 0 else -n
-    d = float(n @ p_)
-    u = np.array([-n[1], n[0]])
-    s = sorted(float((x - n * d) @ u) for x in (p_, q_))
-    return replace(face(fid, float(np.arctan2(n[1], n[0])), d, tuple(s)), frames=2)
 
 
 def test_a_bay_seen_once_is_walls_when_its_glimpses_run_floor_to_ceiling() -> None:
